@@ -1,0 +1,62 @@
+# One command runs the study, one proves it works. Every target creates .venv on first use.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
+JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+RESULTS ?= results
+
+# BLAS/OpenMP threads: one per worker process; parallelism comes from the workers (S9).
+export OMP_NUM_THREADS := 1
+export OPENBLAS_NUM_THREADS := 1
+export MKL_NUM_THREADS := 1
+export MPLBACKEND := Agg
+
+.DEFAULT_GOAL := help
+
+.PHONY: help
+help: ## List the targets
+	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-14s\033[0m %s\n", $$1, $$2}'
+
+$(STAMP): requirements.lock pyproject.toml
+	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -r requirements.lock
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	@touch $(STAMP)
+
+.PHONY: venv
+venv: $(STAMP) ## Create .venv from the pinned set (requirements.lock)
+
+.PHONY: lint
+lint: $(STAMP) ## ruff (lint + format check) and mypy
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/mypy
+
+.PHONY: format
+format: $(STAMP) ## Apply ruff's formatter and safe fixes
+	$(VENV)/bin/ruff format .
+	$(VENV)/bin/ruff check --fix .
+
+.PHONY: test
+test: lint ## Lint, type-check and run the test suite (what CI runs)
+	$(PY) -m pytest -m "not slow"
+
+.PHONY: test-slow
+test-slow: $(STAMP) ## The long checks (pytest -m slow)
+	$(PY) -m pytest -m slow
+
+.PHONY: render
+render: $(STAMP) ## Draw every environment with its MDP policy and human rollouts (results/figures/)
+	$(PY) -m envs2d.render --all --out $(RESULTS)/figures
+
+.PHONY: lock
+lock: $(STAMP) ## Rewrite requirements.lock from the current .venv
+	{ echo "# Exact versions installed by 'make' into .venv (Python 3.11). Regenerate with 'make lock'."; \
+	  $(PY) -m pip freeze --exclude-editable; } > requirements.lock
+
+.PHONY: clean
+clean: ## Remove caches (keeps .venv and results)
+	rm -rf .pytest_cache .mypy_cache .ruff_cache .hypothesis
