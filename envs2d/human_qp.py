@@ -1,0 +1,199 @@
+"""The human's trajectory optimisation of one environment step, solved exactly (SPEC S2.3).
+
+Variables ``p_k, v_k, u_k`` (k = 1..N) with fixed ``p_0, v_0``, semi-implicit Euler dynamics
+``v_k = v_{k-1} + D u_k / mH``, ``p_k = p_{k-1} + D v_k`` and terminal rest ``v_N = 0``. The
+dynamics are eliminated: per axis ``v = v_0 1 + H u`` and ``p = p_0 1 + D k v_0 + G u`` with
+``H = (D / mH) L`` and ``G = D L H`` (``L`` the lower-triangular matrix of ones). What is left is an
+equality-constrained least-squares problem in ``u`` with one constraint per axis, ``c^T u = -v_0``
+(``c = (D / mH) 1``), solved through its KKT system with a Cholesky factor of the reduced Hessian.
+The two axes share every matrix and are solved together.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import numpy.typing as npt
+import scipy.linalg
+
+from envs2d.behaviour import CostWeights
+from envs2d.grid import FloatArray
+from envs2d.reference import Reference
+
+
+class HumanQPError(RuntimeError):
+    """The human's QP has no unique solution (its reduced Hessian is not positive definite)."""
+
+
+@dataclass(frozen=True)
+class HumanQPParams:
+    """Discretisation of the human's QP (SPEC S2.3)."""
+
+    step: float = 0.1
+    """``D``: time step of the QP and duration of one piecewise-constant control, in s (S2.3)."""
+    min_horizon: int = 15
+    """Smallest horizon ``N`` (S2.3: ``N = T_ref / D``, at least 15)."""
+    applied_duration: float = 1.0
+    """Time over which the plan's first controls are applied: one environment step, in s (S2.3)."""
+
+    def __post_init__(self) -> None:
+        if not self.step > 0.0:
+            raise ValueError(f"HumanQPParams.step must be > 0, got {self.step}")
+        if self.n_applied < 1 or not np.isclose(self.n_applied * self.step, self.applied_duration):
+            raise ValueError(
+                f"applied_duration ({self.applied_duration}) must be a positive multiple of "
+                f"step ({self.step})"
+            )
+        if self.min_horizon < self.n_applied:
+            raise ValueError(
+                f"min_horizon ({self.min_horizon}) must be >= the {self.n_applied} applied controls"
+            )
+
+    @property
+    def n_applied(self) -> int:
+        """Number of controls applied per environment step (10 by default: ``u_1..u_10``)."""
+        return round(self.applied_duration / self.step)
+
+    def horizon(self, reference_duration: float) -> int:
+        """``N = T_ref / D`` rounded, at least :attr:`min_horizon` (S2.3)."""
+        return max(round(reference_duration / self.step), self.min_horizon)
+
+
+@dataclass(frozen=True)
+class HumanPlan:
+    """The exact solution of the human's QP (SPEC S2.3).
+
+    Attributes
+    ----------
+    controls : ndarray, shape (N, 2)
+        Forces ``u_1..u_N`` in N.
+    positions : ndarray, shape (N, 2)
+        ``p_1..p_N`` in m.
+    velocities : ndarray, shape (N, 2)
+        ``v_1..v_N`` in m/s; ``v_N = 0`` up to rounding.
+    n_applied : int
+        How many leading controls one environment step applies.
+    """
+
+    controls: FloatArray
+    positions: FloatArray
+    velocities: FloatArray
+    n_applied: int
+
+    @property
+    def horizon(self) -> int:
+        """``N``, the number of QP steps."""
+        return int(self.controls.shape[0])
+
+    @property
+    def applied_controls(self) -> FloatArray:
+        """The controls of the first environment step, shape ``(n_applied, 2)`` (S2.3)."""
+        return self.controls[: self.n_applied]
+
+
+@lru_cache(maxsize=64)
+def dynamics_matrices(horizon: int, step: float, mass: float) -> tuple[FloatArray, FloatArray]:
+    """The matrices ``G`` and ``H`` mapping controls to positions and velocities (SPEC S2.3).
+
+    Parameters
+    ----------
+    horizon : int
+        ``N``.
+    step : float
+        ``D`` in s.
+    mass : float
+        ``mH`` in kg.
+
+    Returns
+    -------
+    G, H : ndarray, shape (N, N)
+        ``p - p_free = G u`` and ``v - v_free = H u`` on one axis (read-only arrays).
+    """
+    ones_lower = np.tril(np.ones((horizon, horizon)))
+    velocity_map = (step / mass) * ones_lower
+    position_map = step * ones_lower @ velocity_map
+    position_map.flags.writeable = False
+    velocity_map.flags.writeable = False
+    return position_map, velocity_map
+
+
+def solve_human_qp(
+    weights: CostWeights,
+    reference: Reference,
+    position: npt.ArrayLike,
+    velocity: npt.ArrayLike,
+    robot_position: npt.ArrayLike,
+    mass: float,
+    params: HumanQPParams | None = None,
+) -> HumanPlan:
+    """Solve the human's QP of one environment step exactly (SPEC S2.3).
+
+    Cost ``W_T sum ||r(kD) - p_k||^2 + W_R sum ||pR - p_k||^2 + W_u sum ||u_k||^2
+    + W_v sum ||v_k||^2`` subject to the dynamics and ``v_N = 0``.
+
+    Parameters
+    ----------
+    weights : CostWeights
+        Summed term weights of the behaviour (:meth:`HumanBehaviour.weights`).
+    reference : Reference
+        ``r(t)`` of this step (S2.2); it also sets the horizon.
+    position, velocity : array_like, shape (2,)
+        The human's current ``p_0`` and ``v_0``.
+    robot_position : array_like, shape (2,)
+        ``pR`` at the start of the step.
+    mass : float
+        The human's mass ``mH`` in kg (S2.3: 0.5).
+    params : HumanQPParams, optional
+        Discretisation; the values of S2.3 if omitted.
+
+    Returns
+    -------
+    HumanPlan
+
+    Raises
+    ------
+    HumanQPError
+        If the reduced Hessian is not positive definite for this horizon.
+    """
+    params = params if params is not None else HumanQPParams()
+    p0 = np.asarray(position, dtype=float)
+    v0 = np.asarray(velocity, dtype=float)
+    p_robot = np.asarray(robot_position, dtype=float)
+    n = params.horizon(reference.duration)
+    step_index = np.arange(1, n + 1, dtype=float)
+    target = reference(step_index * params.step)
+    g, h = dynamics_matrices(n, params.step, mass)
+    free_position = p0 + np.outer(step_index * params.step, v0)
+    free_velocity = np.broadcast_to(v0, (n, 2))
+
+    # Normal equations (halved gradient) of the cost in u: hessian @ u = rhs, per axis column.
+    hessian = (
+        weights.position * (g.T @ g)
+        + weights.velocity_damping * (h.T @ h)
+        + weights.control_effort * np.eye(n)
+    )
+    rhs = g.T @ (
+        weights.tracking * target
+        + weights.robot_distance * p_robot
+        - weights.position * free_position
+    ) - weights.velocity_damping * (h.T @ free_velocity)
+    try:
+        factor = scipy.linalg.cho_factor(hessian)
+    except np.linalg.LinAlgError as error:
+        raise HumanQPError(
+            f"the human's QP is not strictly convex for horizon {n} with weights {weights}"
+        ) from error
+    # Terminal rest v_N = v_0 + c^T u = 0 with c = (D / mH) 1: the KKT system's Schur complement.
+    c = h[-1]
+    unconstrained = scipy.linalg.cho_solve(factor, rhs)
+    hessian_inv_c = scipy.linalg.cho_solve(factor, c)
+    multiplier = (c @ unconstrained + v0) / (c @ hessian_inv_c)
+    controls = unconstrained - np.outer(hessian_inv_c, multiplier)
+    return HumanPlan(
+        controls=controls,
+        positions=free_position + g @ controls,
+        velocities=free_velocity + h @ controls,
+        n_applied=params.n_applied,
+    )

@@ -1,0 +1,195 @@
+"""Draw environments with their MDP policy and simulated human rollouts (SPEC S1.2, S2).
+
+Usage::
+
+    python -m envs2d.render --all --out results/figures
+    python -m envs2d.render --env conf/env/env1.yaml --human conf/human/indep.yaml --out DIR
+
+One PNG per environment, one panel per behaviour: the box, the obstacle, the policy's move in
+every cell, the goal, the parked robot (S2.5) and a few noisy human rollouts.
+"""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.patches import Circle, Rectangle
+
+from envs2d.behaviour import HumanBehaviour
+from envs2d.environment import Environment
+from envs2d.files import CONF_DIR, load_behaviour_file, load_environment_file
+from envs2d.grid import FloatArray, Grid
+from envs2d.mdp import ACTIONS, Policy, solve_policy
+from envs2d.world import World, WorldParams
+
+PAPER_ORDER = ("indep", "to_robot", "away_robot")
+"""Behaviours in the paper's column order (S1.3, S10); any others follow by file name."""
+
+
+@dataclass(frozen=True)
+class RenderParams:
+    """What the figure shows."""
+
+    n_rollouts: int = 3
+    """Human rollouts per behaviour."""
+    n_steps: int = 20
+    """Environment steps per rollout."""
+    seed: int = 0
+    """Entropy of the rollouts' ``SeedSequence``."""
+    robot_position: tuple[float, float] = (0.4, 0.0)
+    """The parked robot (S2.5)."""
+    panel_size: float = 4.0
+    """Width and height of one panel in inches."""
+    dpi: int = 120
+    """Resolution of the PNG."""
+
+
+def simulate_rollout(
+    environment: Environment,
+    behaviour: HumanBehaviour,
+    rng: np.random.Generator,
+    policy: Policy,
+    params: RenderParams,
+    world_params: WorldParams,
+) -> FloatArray:
+    """Simulate one human rollout next to the parked robot; sub-step positions ``(M, 2)``."""
+    world = World(environment, behaviour, rng, world_params, policy)
+    world.reset(environment.human_start, (0.0, 0.0), params.robot_position, (0.0, 0.0))
+    pieces = [world.step((0.0, 0.0)).human_position for _ in range(params.n_steps)]
+    return np.concatenate([pieces[0][:1]] + [piece[1:] for piece in pieces])
+
+
+def draw_environment(
+    ax: Axes,
+    environment: Environment,
+    grid: Grid,
+    policy: Policy,
+    robot: tuple[float, float],
+    collision_distance: float,
+) -> None:
+    """Draw the box, obstacle, policy arrows, start, goal and the robot on ``ax``.
+
+    The robot is drawn as the disc in which the human's centre would collide with it (S8).
+    """
+    low, high = grid.box
+    ax.add_patch(Rectangle((low, low), high - low, high - low, fill=False, lw=2, color="black"))
+    box = environment.obstacle_box(grid)
+    ax.add_patch(
+        Rectangle((box.x0, box.y0), box.x1 - box.x0, box.y1 - box.y0, color="dimgray", zorder=1)
+    )
+    moves = np.array(ACTIONS, dtype=float)[policy.actions]
+    x, y = np.meshgrid(grid.centres, grid.centres, indexing="ij")
+    free = ~environment.obstacle_mask(grid)
+    ax.quiver(
+        x[free],
+        y[free],
+        moves[..., 0][free],
+        moves[..., 1][free],
+        angles="xy",
+        scale_units="xy",
+        scale=1.0 / (0.6 * grid.spacing),
+        width=0.004,
+        color="tab:blue",
+        alpha=0.5,
+        zorder=2,
+    )
+    goal = grid.centre_of(environment.human_goal_cell)
+    ax.plot(*goal, "*", ms=16, color="gold", mec="black", zorder=5, label="human goal")
+    ax.plot(
+        *environment.human_start,
+        "o",
+        ms=7,
+        color="tab:green",
+        mec="black",
+        zorder=5,
+        label="human start",
+    )
+    ax.add_patch(
+        Circle(robot, collision_distance, color="tab:red", zorder=5, label="robot (collision disc)")
+    )
+    ax.set_xlim(low - 0.02, high + 0.02)
+    ax.set_ylim(low - 0.02, high + 0.02)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+
+
+def render_environment(
+    environment: Environment,
+    behaviours: Sequence[HumanBehaviour],
+    out_dir: Path,
+    params: RenderParams | None = None,
+    world_params: WorldParams | None = None,
+) -> Path:
+    """Write ``<out_dir>/<env name>.png`` with one panel per behaviour; return its path."""
+    params = params if params is not None else RenderParams()
+    world_params = world_params if world_params is not None else WorldParams()
+    grid = Grid(world_params.grid)
+    policy = solve_policy(grid, environment, world_params.mdp)
+    size = params.panel_size
+    fig, axes = plt.subplots(1, len(behaviours), figsize=(size * len(behaviours), size + 0.6))
+    axes_list = np.atleast_1d(axes)
+    seeds = np.random.SeedSequence(params.seed).spawn(len(behaviours) * params.n_rollouts)
+    colours = plt.get_cmap("tab10")
+    for b, (ax, behaviour) in enumerate(zip(axes_list, behaviours, strict=True)):
+        draw_environment(
+            ax, environment, grid, policy, params.robot_position, world_params.contact_distance
+        )
+        for r in range(params.n_rollouts):
+            rng = np.random.default_rng(seeds[b * params.n_rollouts + r])
+            rollout = simulate_rollout(environment, behaviour, rng, policy, params, world_params)
+            ax.plot(rollout[:, 0], rollout[:, 1], lw=1.0, color=colours(r + 1), zorder=3)
+            ax.plot(*rollout[-1], marker="x", ms=7, color=colours(r + 1), zorder=4)
+        ax.set_title(f"{environment.name}: {behaviour.label} ({behaviour.name})")
+    axes_list[0].legend(loc="lower left", fontsize=7)
+    fig.suptitle(
+        f"{params.n_rollouts} rollouts x {params.n_steps} s per behaviour; "
+        "arrows: MDP policy; x: end of a rollout"
+    )
+    fig.tight_layout()
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{environment.name}.png"
+    fig.savefig(path, dpi=params.dpi)
+    plt.close(fig)
+    return path
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Command-line entry point (see the module docstring)."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", action="append", default=[], help="an environment YAML file")
+    parser.add_argument("--human", action="append", default=[], help="a behaviour YAML file")
+    parser.add_argument("--all", action="store_true", help="every file under CONF/env")
+    parser.add_argument("--conf", type=Path, default=CONF_DIR, help="config directory")
+    parser.add_argument("--out", type=Path, required=True, help="output directory")
+    parser.add_argument("--rollouts", type=int, default=RenderParams.n_rollouts)
+    parser.add_argument("--steps", type=int, default=RenderParams.n_steps)
+    parser.add_argument("--seed", type=int, default=RenderParams.seed)
+    args = parser.parse_args(argv)
+    env_files = [Path(p) for p in args.env]
+    if args.all:
+        env_files += sorted((args.conf / "env").glob("*.yaml"))
+    if not env_files:
+        parser.error("give --env FILE or --all")
+    human_files = [Path(p) for p in args.human] or sorted((args.conf / "human").glob("*.yaml"))
+    behaviours = sorted(
+        (load_behaviour_file(path) for path in human_files),
+        key=lambda b: PAPER_ORDER.index(b.name) if b.name in PAPER_ORDER else len(PAPER_ORDER),
+    )
+    params = RenderParams(n_rollouts=args.rollouts, n_steps=args.steps, seed=args.seed)
+    for env_file in env_files:
+        written = render_environment(load_environment_file(env_file), behaviours, args.out, params)
+        print(written)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,445 @@
+"""The continuous pymunk world of one trial: obstacle, walls, human and robot (SPEC S2.4).
+
+One call of :meth:`World.step` is one 1-s environment step: the human's reference (S2.2) and QP
+(S2.3) from the state at the start of the step, then ``S = 100`` physics sub-steps.
+
+Noise (S2.4). The Brownian position noise ``N(0, sigma^2 dt)`` per axis and sub-step is applied as
+a position jump of the human, followed by a projection out of any static shape it overlaps (found
+with pymunk's shape query: the jump is undone along the contact normal only, so the tangential
+part of the noise is kept). Velocities therefore carry no noise at all. The alternative of turning
+the jump into a velocity impulse for one sub-step was rejected: at ``sigma sqrt(dt) / dt ~ 0.5 m/s``
+the impulse is five times the human's walking speed, and whatever part of it a contact absorbs
+cannot be removed afterwards without leaving a spurious velocity away from the wall. The same
+projection also runs after every physics sub-step, so the recorded human circle never overlaps a
+static shape, not even by pymunk's collision slop.
+
+Tunnelling. pymunk has no continuous collision detection: a fast sub-step (a behaviour with a huge
+weight can drive the human at several m/s) could carry the circle's centre past the middle of a
+wall or of the obstacle, and both pymunk and the projection would then push it out on the far side.
+So after every move (noise jump and physics sub-step) the centre's path is checked with a
+segment query; if it entered a static shape, the human is put back at the entry point, one radius
+off the face, with its velocity into the face removed. Ordinary contacts never trigger this: the
+centre of a circle that only touches a face stays outside it.
+
+Robot (S2.4). A kinematic body whose sensor circle touches only the human: its velocity is set at
+the start of the step and kept constant, and contact with the human is detected through
+``space.on_collision`` but never processed, so neither body is pushed. The sensor radius is
+``contact_distance - human_radius``, so a contact flag means ``||pR - pH|| < contact_distance``
+(S8's collision distance) at the positions of that sub-step's collision pass. S8's collisions are
+judged on the recorded distances, not on these flags.
+
+Integration order per sub-step: noise jump and projection, then ``space.step(dt)`` (pymunk
+integrates positions, detects contacts, then integrates velocities with the applied force), then
+the projection, then recording.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+import pymunk
+
+from envs2d.behaviour import HumanBehaviour
+from envs2d.environment import Environment, ObstacleBox
+from envs2d.grid import FloatArray, Grid, GridParams
+from envs2d.human_qp import HumanPlan, HumanQPParams, solve_human_qp
+from envs2d.mdp import MDPParams, Policy, solve_policy
+from envs2d.reference import Reference, ReferenceParams, reference_trajectory
+
+_HUMAN_COLLISION_TYPE = 1
+_ROBOT_COLLISION_TYPE = 2
+_STATIC_CATEGORY = 0b001
+_HUMAN_CATEGORY = 0b010
+_ROBOT_CATEGORY = 0b100
+_STATIC_QUERY_FILTER = pymunk.ShapeFilter(categories=_HUMAN_CATEGORY, mask=_STATIC_CATEGORY)
+
+
+@dataclass(frozen=True)
+class WorldParams:
+    """Every number of the simulated world (SPEC S1.1, S2.1 - S2.4)."""
+
+    grid: GridParams = field(default_factory=GridParams)
+    """The cell grid and hence the hard box (S1.1)."""
+    mdp: MDPParams = field(default_factory=MDPParams)
+    """Rewards and stopping rule of the MDP (S1.1, S2.1)."""
+    reference: ReferenceParams = field(default_factory=ReferenceParams)
+    """Timing of the reference trajectory (S2.2)."""
+    qp: HumanQPParams = field(default_factory=HumanQPParams)
+    """Discretisation of the human's QP (S2.3)."""
+    human_mass: float = 0.5
+    """``mH`` in kg, of both the QP model and the pymunk body (S2.3, S2.4)."""
+    human_radius: float = 0.01
+    """Radius of the human's circle for contact with obstacle and walls, in m (S2.4: "small").
+    It is below the half-width of a cell (0.025 m), so the centres of the MDP path stay
+    reachable."""
+    contact_distance: float = 0.05
+    """Robot-human contact distance in m (S8's collision distance); the robot's sensor radius is
+    ``contact_distance - human_radius``."""
+    noise_sigma: float = 0.05
+    """Brownian position noise in m per sqrt(s), per axis (S2.4)."""
+    substep: float = 0.01
+    """Physics sub-step in s (S2.4)."""
+    substeps_per_step: int = 100
+    """Sub-steps per 1-s environment step (S2.4)."""
+    wall_thickness: float = 0.5
+    """Thickness of the four static walls outside the box, in m (geometry only; any value well
+    above the noise jumps of ~5 mm works, and crossings are caught anyway)."""
+    collision_slop: float = 1e-5
+    """pymunk's allowed overlap in m (its default of 0.1 is meant for pixels, not metres)."""
+    solver_iterations: int = 10
+    """pymunk's contact solver iterations (its default)."""
+    max_projection_passes: int = 4
+    """Projection passes out of static shapes per call (a corner needs two)."""
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.human_radius < self.contact_distance:
+            raise ValueError(
+                f"need 0 < human_radius ({self.human_radius}) < contact_distance "
+                f"({self.contact_distance})"
+            )
+        if self.noise_sigma < 0.0:
+            raise ValueError(f"noise_sigma must be >= 0, got {self.noise_sigma}")
+        duration = self.substeps_per_step * self.substep
+        if not math.isclose(duration, self.qp.applied_duration):
+            raise ValueError(
+                f"substeps_per_step * substep ({duration}) must equal the QP's applied duration "
+                f"({self.qp.applied_duration})"
+            )
+        if self.substeps_per_step % self.qp.n_applied != 0:
+            raise ValueError(
+                f"substeps_per_step ({self.substeps_per_step}) must be a multiple of the "
+                f"{self.qp.n_applied} applied QP controls"
+            )
+
+    @property
+    def step_duration(self) -> float:
+        """Duration of one environment step in s (1 s by default)."""
+        return self.substeps_per_step * self.substep
+
+    @property
+    def substeps_per_control(self) -> int:
+        """Sub-steps during which one QP control is held (10 by default)."""
+        return self.substeps_per_step // self.qp.n_applied
+
+
+@dataclass(frozen=True)
+class WorldState:
+    """Positions and velocities of both agents, each shape ``(2,)``."""
+
+    human_position: FloatArray
+    human_velocity: FloatArray
+    robot_position: FloatArray
+    robot_velocity: FloatArray
+
+
+@dataclass(frozen=True)
+class StepTrajectory:
+    """The sub-step trajectory of one environment step (SPEC S2.4, S8).
+
+    Index 0 is the state at the start of the step, index ``i`` (1..S) the state after sub-step
+    ``i``. Safety (S8) is judged on indices 1..S.
+
+    Attributes
+    ----------
+    time : ndarray, shape (S + 1,)
+        Time since the start of the step, in s.
+    human_position, human_velocity, robot_position, robot_velocity : ndarray, shape (S + 1, 2)
+        The recorded states.
+    contact : ndarray of bool, shape (S + 1,)
+        Whether pymunk detected robot-human contact during sub-step ``i``; ``contact[0]`` is False.
+    human_plan : HumanPlan
+        The human's QP solution of this step (S2.3); its first controls were applied.
+    reference : Reference
+        The reference trajectory of this step (S2.2).
+    """
+
+    time: FloatArray
+    human_position: FloatArray
+    human_velocity: FloatArray
+    robot_position: FloatArray
+    robot_velocity: FloatArray
+    contact: npt.NDArray[np.bool_]
+    human_plan: HumanPlan = field(repr=False)
+    reference: Reference = field(repr=False)
+
+
+class World:
+    """The pymunk world of one trial (SPEC S2.4).
+
+    Parameters
+    ----------
+    environment : Environment
+        Obstacle and human goal (S1.2).
+    behaviour : HumanBehaviour
+        The human's cost terms (S1.3).
+    rng : numpy.random.Generator
+        Source of every noise draw; the world never touches a global RNG (S1.5).
+    params : WorldParams, optional
+        Every number of the world; the values of the SPEC if omitted.
+    policy : Policy, optional
+        A policy already solved for ``environment`` on ``params.grid``; solved here if omitted.
+
+    Notes
+    -----
+    Call :meth:`reset` before the first :meth:`step`.
+    """
+
+    def __init__(
+        self,
+        environment: Environment,
+        behaviour: HumanBehaviour,
+        rng: np.random.Generator,
+        params: WorldParams | None = None,
+        policy: Policy | None = None,
+    ) -> None:
+        self.params = params if params is not None else WorldParams()
+        self.environment = environment
+        self.behaviour = behaviour
+        self.grid = Grid(self.params.grid)
+        self.policy = (
+            policy if policy is not None else solve_policy(self.grid, environment, self.params.mdp)
+        )
+        self._weights = behaviour.weights()
+        self._rng = rng
+        self._space: pymunk.Space | None = None
+        self._human, self._human_shape, self._robot, self._robot_shape = self._make_agents()
+        self._static_shapes: list[pymunk.Shape] = []
+        self._contact = False
+
+    # ----------------------------------------------------------------------------------------
+    # construction
+
+    def reset(
+        self,
+        human_position: npt.ArrayLike,
+        human_velocity: npt.ArrayLike,
+        robot_position: npt.ArrayLike,
+        robot_velocity: npt.ArrayLike,
+    ) -> None:
+        """Build a fresh space and place both agents (SPEC S2.4, S2.5).
+
+        Parameters
+        ----------
+        human_position, human_velocity : array_like, shape (2,)
+            The human's state; the position must leave the human's circle clear of every
+            static shape.
+        robot_position, robot_velocity : array_like, shape (2,)
+            The robot's state (S2.5: ``(0.4, 0.0)`` at rest).
+
+        Raises
+        ------
+        ValueError
+            If the human's circle would overlap the obstacle or a wall.
+        """
+        space = pymunk.Space()
+        space.gravity = (0.0, 0.0)
+        space.collision_slop = self.params.collision_slop
+        space.iterations = self.params.solver_iterations
+        self._static_shapes = self._make_static_shapes(space)
+        for shape in self._static_shapes:
+            shape.filter = pymunk.ShapeFilter(categories=_STATIC_CATEGORY, mask=_HUMAN_CATEGORY)
+            shape.elasticity = 0.0
+            shape.friction = 0.0
+        # Fresh bodies for a fresh space: nothing (cached impulses, arbiters) survives a reset.
+        self._human, self._human_shape, self._robot, self._robot_shape = self._make_agents()
+        self._human.position = _vec(human_position)
+        self._human.velocity = _vec(human_velocity)
+        self._robot.position = _vec(robot_position)
+        self._robot.velocity = _vec(robot_velocity)
+        space.add(self._human, self._human_shape, self._robot, self._robot_shape)
+        space.on_collision(
+            _HUMAN_COLLISION_TYPE,
+            _ROBOT_COLLISION_TYPE,
+            begin=self._on_robot_contact,
+            pre_solve=self._on_robot_contact,
+        )
+        self._space = space
+        if self._static_penetration() < 0.0:
+            raise ValueError(
+                f"human position {tuple(self._human.position)} overlaps the obstacle or a wall"
+            )
+
+    def _make_agents(self) -> tuple[pymunk.Body, pymunk.Circle, pymunk.Body, pymunk.Circle]:
+        """The human's dynamic circle and the robot's kinematic sensor circle (S2.4)."""
+        human = pymunk.Body(self.params.human_mass, math.inf)  # no rotation
+        human_shape = pymunk.Circle(human, self.params.human_radius)
+        human_shape.collision_type = _HUMAN_COLLISION_TYPE
+        human_shape.filter = pymunk.ShapeFilter(
+            categories=_HUMAN_CATEGORY, mask=_STATIC_CATEGORY | _ROBOT_CATEGORY
+        )
+        human_shape.elasticity = 0.0
+        human_shape.friction = 0.0
+        robot = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        robot_shape = pymunk.Circle(robot, self.params.contact_distance - self.params.human_radius)
+        robot_shape.collision_type = _ROBOT_COLLISION_TYPE
+        robot_shape.sensor = True
+        # The robot ignores obstacles and walls (S2.4): its shape only meets the human.
+        robot_shape.filter = pymunk.ShapeFilter(categories=_ROBOT_CATEGORY, mask=_HUMAN_CATEGORY)
+        return human, human_shape, robot, robot_shape
+
+    def _make_static_shapes(self, space: pymunk.Space) -> list[pymunk.Shape]:
+        low, high = self.grid.box
+        t = self.params.wall_thickness
+        boxes = [
+            ObstacleBox(low - t, high + t, low - t, low),  # bottom wall
+            ObstacleBox(low - t, high + t, high, high + t),  # top wall
+            ObstacleBox(low - t, low, low, high),  # left wall
+            ObstacleBox(high, high + t, low, high),  # right wall
+            self.environment.obstacle_box(self.grid),  # the obstacle (S1.2)
+        ]
+        shapes: list[pymunk.Shape] = []
+        for box in boxes:
+            corners = [(box.x0, box.y0), (box.x1, box.y0), (box.x1, box.y1), (box.x0, box.y1)]
+            shape = pymunk.Poly(space.static_body, corners, radius=0.0)
+            space.add(shape)
+            shapes.append(shape)
+        return shapes
+
+    # ----------------------------------------------------------------------------------------
+    # state
+
+    @property
+    def space(self) -> pymunk.Space:
+        """The pymunk space (after :meth:`reset`)."""
+        if self._space is None:
+            raise RuntimeError("World.reset must be called before the world is used")
+        return self._space
+
+    @property
+    def state(self) -> WorldState:
+        """The current state of both agents."""
+        return WorldState(
+            human_position=np.array(self._human.position),
+            human_velocity=np.array(self._human.velocity),
+            robot_position=np.array(self._robot.position),
+            robot_velocity=np.array(self._robot.velocity),
+        )
+
+    # ----------------------------------------------------------------------------------------
+    # one environment step
+
+    def step(self, robot_velocity: npt.ArrayLike) -> StepTrajectory:
+        """Advance the world by one environment step (SPEC S2.2 - S2.4).
+
+        Parameters
+        ----------
+        robot_velocity : array_like, shape (2,)
+            The robot's velocity for the whole step (the planner's ``vR + u``, S2.4, S6.2).
+
+        Returns
+        -------
+        StepTrajectory
+            The ``S + 1`` recorded states of both agents.
+        """
+        space = self.space
+        p = self.params
+        start = self.state
+        reference = reference_trajectory(self.policy, start.human_position, p.reference)
+        plan = solve_human_qp(
+            self._weights,
+            reference,
+            start.human_position,
+            start.human_velocity,
+            start.robot_position,
+            p.human_mass,
+            p.qp,
+        )
+        self._robot.velocity = _vec(robot_velocity)
+        n = p.substeps_per_step
+        noise = self._rng.normal(0.0, p.noise_sigma * math.sqrt(p.substep), size=(n, 2))
+        states = np.empty((4, n + 1, 2))
+        contact = np.zeros(n + 1, dtype=bool)
+        self._record(states, 0)
+        for i in range(n):
+            before_noise = self._human.position
+            self._human.position = before_noise + _vec(noise[i])
+            self._stop_at_static_crossing(before_noise, stop_velocity=False)
+            self._project_out_of_static_shapes()
+            before_step = self._human.position
+            self._human.force = _vec(plan.applied_controls[i // p.substeps_per_control])
+            self._contact = False
+            space.step(p.substep)
+            self._stop_at_static_crossing(before_step, stop_velocity=True)
+            self._project_out_of_static_shapes()
+            contact[i + 1] = self._contact
+            self._record(states, i + 1)
+        return StepTrajectory(
+            time=p.substep * np.arange(n + 1, dtype=float),
+            human_position=states[0],
+            human_velocity=states[1],
+            robot_position=states[2],
+            robot_velocity=states[3],
+            contact=contact,
+            human_plan=plan,
+            reference=reference,
+        )
+
+    def _record(self, states: FloatArray, index: int) -> None:
+        states[0, index] = tuple(self._human.position)
+        states[1, index] = tuple(self._human.velocity)
+        states[2, index] = tuple(self._robot.position)
+        states[3, index] = tuple(self._robot.velocity)
+
+    def _on_robot_contact(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        # Detected only, never resolved (S2.4); the sensor flag already prevents a response.
+        arbiter.process_collision = False
+        self._contact = True
+
+    def _static_penetration(self) -> float:
+        """Signed distance (< 0: overlap) of the deepest overlap with a static shape, or 0."""
+        self.space.reindex_shapes_for_body(self._human)
+        deepest = 0.0
+        for info in self.space.shape_query(self._human_shape):
+            if info.shape in self._static_shapes:
+                for point in info.contact_point_set.points:
+                    deepest = min(deepest, point.distance)
+        return deepest
+
+    def _stop_at_static_crossing(self, start: pymunk.Vec2d, stop_velocity: bool) -> None:
+        """Undo a move whose centre path entered a static shape (see module notes).
+
+        The centre of a contained circle never enters a static shape, so if the segment from
+        ``start`` to the current centre does, the move crossed a face (at speed, a sub-step
+        can carry the centre past the middle of a shape, and a projection would then push it
+        out on the far side). The centre is put back at the entry point, ``human_radius`` off
+        the face, and the velocity component into the face is removed.
+        """
+        end = self._human.position
+        if end == start:
+            return
+        hit = self.space.segment_query_first(start, end, 0.0, _STATIC_QUERY_FILTER)
+        if hit is None:
+            return
+        self._human.position = hit.point + hit.normal * self.params.human_radius
+        if not stop_velocity:
+            return
+        inward = min(0.0, self._human.velocity.dot(hit.normal))
+        self._human.velocity = self._human.velocity - hit.normal * inward
+
+    def _project_out_of_static_shapes(self) -> None:
+        """Move the human out of any static shape along the contact normal (see module notes)."""
+        space = self.space
+        for _ in range(self.params.max_projection_passes):
+            space.reindex_shapes_for_body(self._human)
+            deepest_distance = 0.0
+            normal = pymunk.Vec2d(0.0, 0.0)
+            for info in space.shape_query(self._human_shape):
+                if info.shape not in self._static_shapes:
+                    continue
+                for point in info.contact_point_set.points:
+                    if point.distance < deepest_distance:
+                        deepest_distance = point.distance
+                        normal = info.contact_point_set.normal
+            if deepest_distance >= 0.0:
+                return
+            # The normal points from the human into the static shape; distance < 0 is the depth.
+            self._human.position = self._human.position + normal * deepest_distance
+        space.reindex_shapes_for_body(self._human)
+
+
+def _vec(value: npt.ArrayLike) -> tuple[float, float]:
+    x, y = np.asarray(value, dtype=float)
+    return float(x), float(y)
