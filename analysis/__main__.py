@@ -1,0 +1,243 @@
+"""Analyse a sweep: ``python -m analysis DIR [--out DIR/report] [options]`` (S10).
+
+Reads every ``record.json`` under DIR, checks them against ``DIR/manifest.json``, and writes into
+the report directory: trials.csv, table2.{md,tex,csv}, wilcoxon.csv, claims.csv,
+audit_collisions.csv, audit_summary.csv, audit_disagreements.csv, provenance.csv, the figures
+(fig6_itr, fig_itr_distribution, fig4_snapshot; PNG and PDF) and REPORT.md.
+
+Exit status:
+
+* 0 - report written, audit consistent;
+* 1 - report written, but the safety audit found a disagreement between the recomputed
+  collisions and what a trial wrote (REPORT.md says so at the top);
+* 2 - unusable input, nothing analysed: DIR missing, empty or foreign (no record), malformed
+  manifest, unreadable records (unless ``--skip-unreadable``), or records from more than one git
+  commit / experiment, or configs that differ within one (env, behaviour, planner) beyond
+  per-trial keys (unless ``--allow-mixed``, which analyses them and puts a warning section in
+  REPORT.md).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import pandas as pd
+
+from analysis.audit import EXIT_DISAGREEMENT, EXIT_INPUT, EXIT_OK, audit_records, write_audit
+from analysis.claims import evaluate_claims, write_claims
+from analysis.collect import (
+    Collection,
+    InputError,
+    gather,
+    list_files,
+    trials_frame,
+    write_trials_csv,
+)
+from analysis.figures import (
+    choose_snapshot,
+    fig4_snapshot,
+    fig6_itr,
+    fig_itr_distribution,
+    save_figure,
+)
+from analysis.records import GridKey
+from analysis.report import ReportInputs, provenance_frame, render_report, write_report
+from analysis.stats import SENSITIVITY_ZERO_METHODS, ZERO_METHOD, per_condition_tests, pooled_tests
+from analysis.tables import layout_from, table2_frame, table2_markdown, write_table2
+
+
+def parse_fig4(text: str) -> tuple[str, str, int, int | None]:
+    """Parse ``ENV,HUMAN,TRIAL[,STEP]``.
+
+    Parameters
+    ----------
+    text
+        The option value.
+
+    Returns
+    -------
+    tuple
+        (env, human, trial, step or None).
+    """
+    parts = text.split(",")
+    if len(parts) not in (3, 4):
+        raise argparse.ArgumentTypeError("expected ENV,HUMAN,TRIAL[,STEP]")
+    try:
+        trial = int(parts[2])
+        step = int(parts[3]) if len(parts) == 4 else None
+    except ValueError:
+        raise argparse.ArgumentTypeError("TRIAL and STEP must be integers") from None
+    return (parts[0], parts[1], trial, step)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line parser."""
+    parser = argparse.ArgumentParser(
+        prog="python -m analysis", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument("directory", type=Path, help="sweep directory (holds manifest.json)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="report directory (default DIR/report)"
+    )
+    parser.add_argument(
+        "--allow-mixed",
+        action="store_true",
+        help="analyse records of mixed provenance, with a warning",
+    )
+    parser.add_argument(
+        "--skip-unreadable", action="store_true", help="report unreadable records and go on"
+    )
+    parser.add_argument(
+        "--fig4",
+        type=parse_fig4,
+        default=None,
+        metavar="ENV,HUMAN,TRIAL[,STEP]",
+        help="snapshot of Fig. 4",
+    )
+    parser.add_argument(
+        "--fig4-casi", default="casi_06", help="CASI planner shown in Fig. 4 (default casi_06)"
+    )
+    parser.add_argument(
+        "--omega-max",
+        type=float,
+        default=None,
+        help="audit listing threshold (default: each record's)",
+    )
+    return parser
+
+
+def tests_frame(
+    trials: pd.DataFrame, planners: Sequence[str], conditions: Sequence[tuple[str, str]]
+) -> pd.DataFrame:
+    """Pooled tests (main and sensitivity) and per-condition tests in one table.
+
+    Parameters
+    ----------
+    trials
+        Trial table.
+    planners
+        Planners in display order.
+    conditions
+        Conditions in display order.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Column ``scope`` is "pooled" or "per_condition"; ``env``/``human`` are "all" for pooled.
+    """
+    frames = [
+        pooled_tests(trials, planners, zero_method=z).assign(scope="pooled", env="all", human="all")
+        for z in (ZERO_METHOD, *SENSITIVITY_ZERO_METHODS)
+    ]
+    frames.append(per_condition_tests(trials, planners, conditions).assign(scope="per_condition"))
+    frame = pd.concat([f for f in frames if not f.empty], ignore_index=True)
+    first = ["scope", "env", "human", "metric", "planner_a", "planner_b"]
+    return frame[first + [c for c in frame.columns if c not in first]]
+
+
+def mixed_message(collection: Collection) -> str:
+    """Error text naming the files of every mixed-provenance finding."""
+    parts = ["records of mixed provenance (pass --allow-mixed to analyse them anyway):"]
+    for finding in collection.mixed:
+        parts.append(f"- {finding.kind}: {finding.message}")
+        parts.append(list_files(list(finding.files)))
+    return "\n".join(parts)
+
+
+def run(args: argparse.Namespace, command: str) -> int:
+    """Run the whole analysis (I/O) and return the exit status."""
+    root: Path = args.directory
+    out_dir: Path = args.out if args.out is not None else root / "report"
+    try:
+        collection = gather(root, exclude=[out_dir], allow_unreadable=args.skip_unreadable)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    if collection.mixed and not args.allow_mixed:
+        print(f"error: {mixed_message(collection)}", file=sys.stderr)
+        return EXIT_INPUT
+    note = collection.completeness.sentence()
+    trials = trials_frame(collection)
+    write_trials_csv(trials, out_dir / "trials.csv")
+    layout = layout_from(trials)
+    table = table2_frame(trials, layout, collection.expected_per_cell())
+    write_table2(table, layout, note, out_dir)
+    tests = tests_frame(trials, layout.planners, layout.conditions)
+    tests.to_csv(out_dir / "wilcoxon.csv", index=False)
+    audit = audit_records(collection.ok_records, args.omega_max)
+    write_audit(audit, out_dir)
+    unsafe_judged: dict[str, int] = {}
+    for event in audit.events:
+        if not event.safe_judged:
+            unsafe_judged[event.key.planner] = unsafe_judged.get(event.key.planner, 0) + 1
+    pooled = tests.loc[(tests["scope"] == "pooled") & (tests["zero_method"] == ZERO_METHOD)]
+    claims = evaluate_claims(pooled, trials, layout.planners, unsafe_judged)
+    write_claims(claims, note, out_dir / "claims.csv")
+    figures = [
+        *save_figure(
+            fig6_itr(trials, layout.planners, layout.conditions, note), out_dir, "fig6_itr"
+        ),
+        *save_figure(
+            fig_itr_distribution(trials, layout.planners, layout.conditions, note),
+            out_dir,
+            "fig_itr_distribution",
+        ),
+    ]
+    snapshot = choose_snapshot(collection, casi=args.fig4_casi, requested=args.fig4)
+    notes: list[str] = []
+    if snapshot is not None:
+        casi_rec = collection.records[
+            GridKey(snapshot.env, snapshot.human, snapshot.casi, snapshot.trial)
+        ]
+        ca_rec = collection.records[
+            GridKey(snapshot.env, snapshot.human, snapshot.ca, snapshot.trial)
+        ]
+        fig, notes = fig4_snapshot(casi_rec, ca_rec, snapshot)
+        figures += save_figure(fig, out_dir, "fig4_snapshot")
+    elif args.fig4 is not None:
+        print(
+            f"warning: --fig4 {args.fig4}: no ok records for both planners there", file=sys.stderr
+        )
+    provenance_frame(collection).to_csv(out_dir / "provenance.csv", index=False)
+    inputs = ReportInputs(
+        collection=collection,
+        trials=trials,
+        table_markdown=table2_markdown(table, layout, note),
+        tests=tests,
+        claims=tuple(claims),
+        audit=audit,
+        figures=tuple(figures),
+        snapshot=snapshot,
+        snapshot_notes=tuple(notes),
+        out_dir=out_dir,
+        command=command,
+        allow_mixed=args.allow_mixed,
+    )
+    report = write_report(render_report(inputs), out_dir)
+    print(f"{note}\nwrote {report} and its tables and figures in {out_dir}")
+    for problem in collection.problems:
+        print(f"warning: unreadable record {problem.path}: {problem.message}", file=sys.stderr)
+    if collection.mixed:
+        print(f"warning: {mixed_message(collection)}", file=sys.stderr)
+    if audit.disagreements:
+        print(
+            f"error: safety audit: {len(audit.disagreements)} disagreement(s); see "
+            f"{out_dir / 'audit_disagreements.csv'}",
+            file=sys.stderr,
+        )
+        return EXIT_DISAGREEMENT
+    return EXIT_OK
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``python -m analysis``."""
+    arguments = list(sys.argv[1:] if argv is None else argv)
+    args = build_parser().parse_args(arguments)
+    return run(args, "python -m analysis " + " ".join(arguments))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

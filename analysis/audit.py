@@ -1,0 +1,654 @@
+"""Safety audit: recompute each collision from ``trajectory.npz``, check the trial's counts (S8).
+
+A collision is a sub-step (indices 1..S of a step) with ``||pR - pH|| < d_coll``; a 1-s step with
+at least one is one collision transition. Its impact potential is
+``Omega = (e + 1) ||vR - vH|| / (1/mR + 1/mH)`` (S5) at each colliding sub-step; the collision is
+unsafe if ``Omega > Omega_max`` at any of them (S8, S11.6). ``d_coll``, ``e``, ``mR``, ``mH`` come
+from the record's config if present (:data:`CONFIG_PATHS`), else the S5/S8 values.
+
+The comparison with what the trial wrote always uses the record's own ``omega_max_judged``; the
+``--omega-max`` option only changes the threshold of the listing (and of ``--fail-on-unsafe``).
+
+Usage::
+
+    python -m analysis.audit DIR [--out DIR/report] [--omega-max X] [--fail-on-unsafe]
+                                 [--skip-unreadable]
+
+Exit status: 0 all consistent; 1 a disagreement with the trials' counts (or, with
+``--fail-on-unsafe``, an unsafe collision); 2 unusable input (no records, unreadable records).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from analysis.collect import InputError, gather
+from analysis.records import (
+    GridKey,
+    RecordError,
+    Trajectory,
+    TrialRecord,
+    config_value,
+    load_trajectory,
+)
+from analysis.tables import order_envs, order_humans, order_planners
+
+COLLISION_DISTANCE = 0.05
+"""S8: collision when the human-robot distance is below this (m)."""
+RESTITUTION = 1.0
+"""S5: coefficient of restitution e."""
+ROBOT_MASS = 1.0
+"""S5: robot mass mR (kg)."""
+HUMAN_MASS = 0.5
+"""S5: human mass mH (kg)."""
+REFERENCE_THRESHOLDS = (0.6, 0.3)
+"""S1.4: the Omega_max values of the study; every planner's collisions are counted at both."""
+
+CONFIG_PATHS: Mapping[str, tuple[str, ...]] = {
+    "collision_distance": ("safety.collision_distance",),
+    "restitution": ("safety.restitution", "safety.e"),
+    "robot_mass": ("safety.robot_mass", "robot.mass"),
+    "human_mass": ("safety.human_mass", "human.mass"),
+}
+"""Where in a record's config each safety parameter is looked up (first hit wins)."""
+DEFAULTS: Mapping[str, float] = {
+    "collision_distance": COLLISION_DISTANCE,
+    "restitution": RESTITUTION,
+    "robot_mass": ROBOT_MASS,
+    "human_mass": HUMAN_MASS,
+}
+
+IMPACT_RTOL = 1e-6
+"""Relative tolerance when comparing a recomputed float with the recorded one."""
+IMPACT_ATOL = 1e-9
+TIME_ATOL = 1e-9
+
+EXIT_OK = 0
+EXIT_DISAGREEMENT = 1
+EXIT_INPUT = 2
+
+
+@dataclass(frozen=True)
+class SafetyParameters:
+    """The S5/S8 constants used to judge one record, and where each came from."""
+
+    collision_distance: float
+    restitution: float
+    robot_mass: float
+    human_mass: float
+    sources: Mapping[str, str]
+
+    def impact_potential(self, relative_speed: np.ndarray) -> np.ndarray:
+        """``Omega = (e + 1) ||vR - vH|| / (1/mR + 1/mH)`` (S5) of relative speeds."""
+        reduced = 1.0 / self.robot_mass + 1.0 / self.human_mass
+        return (self.restitution + 1.0) * np.asarray(relative_speed, dtype=float) / reduced
+
+
+def safety_parameters(config: Mapping[str, Any]) -> SafetyParameters:
+    """Safety constants from a record's config, falling back to S5 / S8.
+
+    Parameters
+    ----------
+    config
+        The record's resolved config.
+
+    Returns
+    -------
+    SafetyParameters
+        Values and, per value, the config path or ``"default (S5/S8)"``.
+    """
+    values: dict[str, float] = {}
+    sources: dict[str, str] = {}
+    for name, paths in CONFIG_PATHS.items():
+        values[name] = DEFAULTS[name]
+        sources[name] = "default (S5/S8)"
+        for dotted in paths:
+            found = config_value(config, dotted)
+            if isinstance(found, int | float) and not isinstance(found, bool):
+                values[name] = float(found)
+                sources[name] = f"config.{dotted}"
+                break
+    return SafetyParameters(**values, sources=sources)
+
+
+@dataclass(frozen=True)
+class CollisionEvent:
+    """One collision transition recomputed from the trajectory."""
+
+    key: GridKey
+    step: int
+    n_substeps: int
+    first_substep: int
+    first_time: float
+    min_distance: float
+    max_relative_speed: float
+    max_impact_potential: float
+    threshold: float
+    safe: bool
+    threshold_judged: float
+    safe_judged: bool
+
+
+@dataclass(frozen=True)
+class Disagreement:
+    """A difference between the recomputation and what the trial wrote (an audit error)."""
+
+    key: GridKey
+    path: Path
+    step: int | None
+    field: str
+    recorded: str
+    recomputed: str
+
+
+def recompute_collisions(
+    key: GridKey,
+    trajectory: Trajectory,
+    params: SafetyParameters,
+    threshold: float,
+    threshold_judged: float,
+) -> list[CollisionEvent]:
+    """All collision transitions of a trajectory (S8).
+
+    Parameters
+    ----------
+    key
+        The trial key (carried into the events).
+    trajectory
+        Sub-step trajectory; sub-steps 1..S of each step are judged.
+    params
+        Collision distance and impact-potential constants.
+    threshold
+        Omega_max for the ``safe`` flag of the listing.
+    threshold_judged
+        The record's own Omega_max, for ``safe_judged`` (compared with the trial's counts).
+
+    Returns
+    -------
+    list of CollisionEvent
+        One per step with at least one colliding sub-step, in step order.
+    """
+    sub = slice(1, None)
+    gap = trajectory.robot_position[:, sub] - trajectory.human_position[:, sub]
+    distance = np.linalg.norm(gap, axis=-1)
+    relative_speed = np.linalg.norm(
+        trajectory.robot_velocity[:, sub] - trajectory.human_velocity[:, sub], axis=-1
+    )
+    colliding = distance < params.collision_distance
+    events = []
+    for step in np.flatnonzero(colliding.any(axis=1)):
+        hits = np.flatnonzero(colliding[step])
+        omega = params.impact_potential(relative_speed[step, hits])
+        max_omega = float(np.max(omega))
+        first = int(hits[0]) + 1  # index into the (S + 1) sub-step axis
+        events.append(
+            CollisionEvent(
+                key=key,
+                step=int(step),
+                n_substeps=int(hits.size),
+                first_substep=first,
+                first_time=float(trajectory.time[first]),
+                min_distance=float(np.min(distance[step, hits])),
+                max_relative_speed=float(np.max(relative_speed[step, hits])),
+                max_impact_potential=max_omega,
+                threshold=float(threshold),
+                safe=bool(max_omega <= threshold),
+                threshold_judged=float(threshold_judged),
+                safe_judged=bool(max_omega <= threshold_judged),
+            )
+        )
+    return events
+
+
+def _close(a: float, b: float, atol: float = IMPACT_ATOL) -> bool:
+    return bool(np.isclose(a, b, rtol=IMPACT_RTOL, atol=atol, equal_nan=True))
+
+
+def compare_with_record(
+    record: TrialRecord, events: Sequence[CollisionEvent], n_steps: int
+) -> list[Disagreement]:
+    """Compare recomputed collisions with the record's per-step fields and summary counts.
+
+    Parameters
+    ----------
+    record
+        An ok record.
+    events
+        Output of :func:`recompute_collisions` for its trajectory.
+    n_steps
+        Number of steps in the trajectory.
+
+    Returns
+    -------
+    list of Disagreement
+        Empty if the record agrees with the recomputation.
+    """
+    out: list[Disagreement] = []
+
+    def add(step: int | None, name: str, recorded: object, recomputed: object) -> None:
+        out.append(
+            Disagreement(record.key, record.path, step, name, str(recorded), str(recomputed))
+        )
+
+    if n_steps != len(record.steps):
+        add(None, "number of steps (trajectory.npz vs record steps)", len(record.steps), n_steps)
+    by_step = {e.step: e for e in events}
+    for index, step in enumerate(record.steps):
+        event = by_step.get(index)
+        recorded = step.collision
+        if recorded is None and event is None:
+            continue
+        if recorded is None or event is None:
+            add(index, "collision", recorded is not None, event is not None)
+            continue
+        if recorded.safe != event.safe_judged:
+            add(index, "collision.safe", recorded.safe, event.safe_judged)
+        if recorded.n_substeps != event.n_substeps:
+            add(index, "collision.n_substeps", recorded.n_substeps, event.n_substeps)
+        for name, got, want, atol in (
+            (
+                "max_impact_potential",
+                recorded.max_impact_potential,
+                event.max_impact_potential,
+                IMPACT_ATOL,
+            ),
+            ("min_distance", recorded.min_distance, event.min_distance, IMPACT_ATOL),
+            ("first_time", recorded.first_time, event.first_time, TIME_ATOL),
+        ):
+            if not _close(got, want, atol):
+                add(index, f"collision.{name}", f"{got:.9g}", f"{want:.9g}")
+    summary = record.summary
+    if summary is not None:
+        n_unsafe = sum(1 for e in events if not e.safe_judged)
+        for name, got, want in (
+            ("summary.n_collisions", summary.n_collisions, len(events)),
+            ("summary.n_safe_collisions", summary.n_safe_collisions, len(events) - n_unsafe),
+            ("summary.n_unsafe_collisions", summary.n_unsafe_collisions, n_unsafe),
+        ):
+            if got != want:
+                add(None, name, got, want)
+        steps_with = [s for s in record.steps if s.collision is not None]
+        steps_unsafe = sum(
+            1 for s in steps_with if s.collision is not None and not s.collision.safe
+        )
+        for name, got, want in (
+            ("summary.n_collisions vs steps[].collision", summary.n_collisions, len(steps_with)),
+            (
+                "summary.n_unsafe_collisions vs steps[].collision.safe",
+                summary.n_unsafe_collisions,
+                steps_unsafe,
+            ),
+        ):
+            if got != want:
+                add(None, name, got, want)
+    return out
+
+
+@dataclass(frozen=True)
+class RecordAudit:
+    """Audit of one record."""
+
+    record: TrialRecord
+    params: SafetyParameters
+    events: tuple[CollisionEvent, ...]
+    disagreements: tuple[Disagreement, ...]
+    n_steps: int
+
+
+def audit_record(
+    record: TrialRecord, trajectory: Trajectory, omega_max: float | None = None
+) -> RecordAudit:
+    """Recompute and check the collisions of one ok record.
+
+    Parameters
+    ----------
+    record
+        An ok record.
+    trajectory
+        Its trajectory.
+    omega_max
+        Threshold of the listing; None for the record's ``omega_max_judged``.
+
+    Returns
+    -------
+    RecordAudit
+        Events and disagreements. A record without a usable ``omega_max_judged`` gets a
+        disagreement on that field.
+    """
+    params = safety_parameters(record.config)
+    judged = record.omega_max_judged if record.omega_max_judged is not None else float("nan")
+    threshold = judged if omega_max is None else omega_max
+    events = recompute_collisions(record.key, trajectory, params, threshold, judged)
+    disagreements = compare_with_record(record, events, trajectory.n_steps)
+    if not np.isfinite(judged):
+        disagreements.insert(
+            0, Disagreement(record.key, record.path, None, "omega_max_judged", "null", "a number")
+        )
+    return RecordAudit(record, params, tuple(events), tuple(disagreements), trajectory.n_steps)
+
+
+@dataclass(frozen=True)
+class AuditResult:
+    """Audit of a set of records."""
+
+    audits: tuple[RecordAudit, ...]
+    unreadable: tuple[Disagreement, ...]
+    omega_max: float | None
+
+    @property
+    def events(self) -> list[CollisionEvent]:
+        """All recomputed collision events."""
+        return [e for a in self.audits for e in a.events]
+
+    @property
+    def disagreements(self) -> list[Disagreement]:
+        """All disagreements, unreadable trajectories included."""
+        return [*self.unreadable, *(d for a in self.audits for d in a.disagreements)]
+
+    @property
+    def n_unsafe(self) -> int:
+        """Unsafe collisions at the listing threshold."""
+        return sum(1 for e in self.events if not e.safe)
+
+
+def audit_records(records: Sequence[TrialRecord], omega_max: float | None = None) -> AuditResult:
+    """Audit every ok record (I/O: reads each ``trajectory.npz``).
+
+    Parameters
+    ----------
+    records
+        Records (failed ones are skipped: they have no trajectory to judge).
+    omega_max
+        Listing threshold; None for each record's own.
+
+    Returns
+    -------
+    AuditResult
+        Per-record audits; a missing or malformed trajectory is a disagreement.
+    """
+    audits = []
+    unreadable = []
+    for record in records:
+        if not record.ok:
+            continue
+        try:
+            trajectory = load_trajectory(record.trajectory_path)
+        except RecordError as exc:
+            unreadable.append(
+                Disagreement(record.key, exc.path, None, "trajectory.npz", exc.detail, "")
+            )
+            continue
+        audits.append(audit_record(record, trajectory, omega_max))
+    return AuditResult(tuple(audits), tuple(unreadable), omega_max)
+
+
+EVENT_COLUMNS = (
+    "env",
+    "human",
+    "planner",
+    "trial",
+    "step",
+    "n_substeps",
+    "first_substep",
+    "first_time",
+    "min_distance",
+    "max_relative_speed",
+    "max_impact_potential",
+    "threshold",
+    "verdict",
+    "threshold_judged",
+    "verdict_judged",
+)
+
+
+def events_frame(result: AuditResult) -> pd.DataFrame:
+    """Every collision event, one row each (``audit_collisions.csv``).
+
+    Parameters
+    ----------
+    result
+        The audit.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :data:`EVENT_COLUMNS`; ``verdict`` is "safe" / "unsafe" at ``threshold``.
+    """
+    rows = []
+    for event in result.events:
+        row = asdict(event)
+        key = row.pop("key")
+        row.update(env=key["env"], human=key["human"], planner=key["planner"], trial=key["trial"])
+        row["verdict"] = "safe" if event.safe else "unsafe"
+        row["verdict_judged"] = "safe" if event.safe_judged else "unsafe"
+        rows.append(row)
+    return pd.DataFrame(rows, columns=list(EVENT_COLUMNS))
+
+
+def disagreements_frame(result: AuditResult) -> pd.DataFrame:
+    """Every disagreement, one row each.
+
+    Parameters
+    ----------
+    result
+        The audit.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns env, human, planner, trial, step, field, recorded, recomputed, path.
+    """
+    rows = [
+        {
+            "env": d.key.env,
+            "human": d.key.human,
+            "planner": d.key.planner,
+            "trial": d.key.trial,
+            "step": d.step,
+            "field": d.field,
+            "recorded": d.recorded,
+            "recomputed": d.recomputed,
+            "path": str(d.path),
+        }
+        for d in result.disagreements
+    ]
+    columns = [
+        "env",
+        "human",
+        "planner",
+        "trial",
+        "step",
+        "field",
+        "recorded",
+        "recomputed",
+        "path",
+    ]
+    return pd.DataFrame(rows, columns=columns)
+
+
+def _stats_row(audits: Sequence[RecordAudit]) -> dict[str, Any]:
+    events = [e for a in audits for e in a.events]
+    flags_p = [s.contained_position for a in audits for s in a.record.steps]
+    flags_v = [s.contained_velocity for a in audits for s in a.record.steps]
+    row: dict[str, Any] = {
+        "n_trials": len(audits),
+        "n_steps": len(flags_p),
+        "n_collisions": len(events),
+        "n_safe": sum(1 for e in events if e.safe),
+        "n_unsafe": sum(1 for e in events if not e.safe),
+        "n_unsafe_judged": sum(1 for e in events if not e.safe_judged),
+        "n_recorded_collisions": sum(
+            a.record.summary.n_collisions for a in audits if a.record.summary is not None
+        ),
+        "n_recorded_unsafe": sum(
+            a.record.summary.n_unsafe_collisions for a in audits if a.record.summary is not None
+        ),
+        "n_disagreements": sum(len(a.disagreements) for a in audits),
+        "containment_position_rate": float(np.mean(flags_p)) if flags_p else float("nan"),
+        "containment_velocity_rate": float(np.mean(flags_v)) if flags_v else float("nan"),
+    }
+    for threshold in REFERENCE_THRESHOLDS:
+        label = f"{threshold:g}".replace(".", "")
+        row[f"n_unsafe_at_{label}"] = sum(1 for e in events if e.max_impact_potential > threshold)
+    return row
+
+
+def summary_frame(result: AuditResult) -> pd.DataFrame:
+    """Totals per condition, per planner and overall (``audit_summary.csv``).
+
+    Parameters
+    ----------
+    result
+        The audit.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per level: ``level`` is "condition" (env, human, planner), "planner" (pooled
+        over conditions) or "total". Counts at the listing threshold, at the judged threshold,
+        at each of :data:`REFERENCE_THRESHOLDS`, the trial-written counts, and the empirical
+        containment rates (share of steps whose true next position / average velocity lay in
+        the first predicted ellipsoid, S7 d).
+    """
+    audits = list(result.audits)
+    rows = []
+    envs = order_envs({a.record.key.env for a in audits})
+    humans = order_humans({a.record.key.human for a in audits})
+    planners = order_planners({a.record.key.planner for a in audits})
+    for env in envs:
+        for human in humans:
+            for planner in planners:
+                group = [
+                    a
+                    for a in audits
+                    if (a.record.key.env, a.record.key.human, a.record.key.planner)
+                    == (env, human, planner)
+                ]
+                if group:
+                    rows.append(
+                        {
+                            "level": "condition",
+                            "env": env,
+                            "human": human,
+                            "planner": planner,
+                            **_stats_row(group),
+                        }
+                    )
+    for planner in planners:
+        group = [a for a in audits if a.record.key.planner == planner]
+        rows.append(
+            {
+                "level": "planner",
+                "env": "all",
+                "human": "all",
+                "planner": planner,
+                **_stats_row(group),
+            }
+        )
+    rows.append(
+        {"level": "total", "env": "all", "human": "all", "planner": "all", **_stats_row(audits)}
+    )
+    return pd.DataFrame(rows)
+
+
+def write_audit(result: AuditResult, out_dir: Path) -> dict[str, Path]:
+    """Write audit_collisions.csv, audit_summary.csv and audit_disagreements.csv.
+
+    Parameters
+    ----------
+    result
+        The audit.
+    out_dir
+        Report directory.
+
+    Returns
+    -------
+    dict
+        Name -> path.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = {
+        "collisions": out_dir / "audit_collisions.csv",
+        "summary": out_dir / "audit_summary.csv",
+        "disagreements": out_dir / "audit_disagreements.csv",
+    }
+    events_frame(result).to_csv(paths["collisions"], index=False)
+    summary_frame(result).to_csv(paths["summary"], index=False)
+    disagreements_frame(result).to_csv(paths["disagreements"], index=False)
+    return paths
+
+
+def format_disagreement(d: Disagreement) -> str:
+    """One line naming the file, the step and the field."""
+    where = "" if d.step is None else f" step {d.step}"
+    return f"{d.path}:{where} {d.field}: recorded {d.recorded}, recomputed {d.recomputed}"
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: ``python -m analysis.audit DIR [options]`` (module docstring)."""
+    parser = argparse.ArgumentParser(
+        prog="python -m analysis.audit", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument("directory", type=Path, help="sweep directory (holds manifest.json)")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="report directory (default DIR/report)"
+    )
+    parser.add_argument(
+        "--omega-max",
+        type=float,
+        default=None,
+        help="listing threshold (default: each record's omega_max_judged)",
+    )
+    parser.add_argument(
+        "--fail-on-unsafe", action="store_true", help="exit 1 on any unsafe collision"
+    )
+    parser.add_argument(
+        "--skip-unreadable", action="store_true", help="report unreadable records and go on"
+    )
+    args = parser.parse_args(argv)
+    out_dir = args.out if args.out is not None else args.directory / "report"
+    try:
+        collection = gather(
+            args.directory, exclude=[out_dir], allow_unreadable=args.skip_unreadable
+        )
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    result = audit_records(collection.ok_records, args.omega_max)
+    paths = write_audit(result, out_dir)
+    total = summary_frame(result).iloc[-1]
+    threshold = (
+        "each record's omega_max_judged" if args.omega_max is None else f"{args.omega_max:g}"
+    )
+    print(
+        f"audited {int(total['n_trials'])} trials, {int(total['n_collisions'])} collisions "
+        f"({int(total['n_unsafe'])} unsafe at {threshold}); "
+        f"wrote {paths['collisions']}, {paths['summary']}"
+    )
+    for problem in collection.problems:
+        print(f"warning: unreadable record {problem.path}: {problem.message}", file=sys.stderr)
+    disagreements = result.disagreements
+    for d in disagreements:
+        print(f"error: audit disagreement: {format_disagreement(d)}", file=sys.stderr)
+    if disagreements:
+        print(
+            f"error: {len(disagreements)} disagreement(s) between recomputation and records",
+            file=sys.stderr,
+        )
+        return EXIT_DISAGREEMENT
+    if args.fail_on_unsafe and result.n_unsafe:
+        print(f"error: {result.n_unsafe} unsafe collision(s) (--fail-on-unsafe)", file=sys.stderr)
+        return EXIT_DISAGREEMENT
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

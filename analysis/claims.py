@@ -1,0 +1,306 @@
+"""The paper's claims (S10), checked on the reproduced data: p-value AND direction.
+
+(a) #UnsafeColl = 0 everywhere; (b) CASI 0.6 < CA and CASI 0.3 < CA in #Itr, p < 0.001;
+(c) CASI 0.6 < CASI 0.3 in #Itr, p < 0.001; (d) both CASI have longer PlanTime than CA,
+p < 0.001; (e) no significant #SafeColl difference (p >= 0.05 for every planner pair).
+
+A directional comparison is supported when the pooled two-sided signed-rank test has
+p < :data:`ALPHA_STRONG` and the matched-pairs rank-biserial correlation has the claimed sign
+(A lower than B: negative; A higher: positive).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis.stats import DIRECTION_HIGHER, DIRECTION_LOWER, DIRECTION_NONE
+from analysis.tables import planner_label
+
+ALPHA_STRONG = 0.001
+"""Significance level of claims (b)-(d) (the paper's p < 0.001)."""
+ALPHA = 0.05
+"""Level below which claim (e) ("no significant difference") fails."""
+
+SUPPORTED = "supported"
+NOT_SUPPORTED = "not supported"
+NOT_TESTABLE = "not testable"
+
+CASI_06, CASI_03, CA = "casi_06", "casi_03", "ca"
+
+
+@dataclass(frozen=True)
+class ClaimCheck:
+    """One comparison under one claim; ``claim_verdict`` is the verdict of the whole claim."""
+
+    claim_id: str
+    claim: str
+    comparison: str
+    metric: str
+    expected: str
+    observed: str
+    statistic: float
+    p_value: float
+    rank_biserial: float
+    median_difference: float
+    n_pairs: int
+    verdict: str
+    claim_verdict: str
+    note: str
+
+
+def _find(pooled: pd.DataFrame, metric: str, a: str, b: str) -> tuple[pd.Series | None, bool]:
+    """The pooled test row of (a, b) in either order; flipped=True if stored as (b, a)."""
+    for first, second, flipped in ((a, b, False), (b, a, True)):
+        rows = pooled.loc[
+            (pooled["metric"] == metric)
+            & (pooled["planner_a"] == first)
+            & (pooled["planner_b"] == second)
+        ]
+        if len(rows):
+            return rows.iloc[0], flipped
+    return None, False
+
+
+_FLIP = {DIRECTION_LOWER: DIRECTION_HIGHER, DIRECTION_HIGHER: DIRECTION_LOWER}
+
+
+def _comparison(
+    claim_id: str,
+    claim: str,
+    pooled: pd.DataFrame,
+    metric: str,
+    a: str,
+    b: str,
+    expected: str,
+) -> dict[str, object]:
+    """A directional (expected 'lower'/'higher') or null (expected 'no difference') check."""
+    row, flipped = _find(pooled, metric, a, b)
+    base: dict[str, object] = {
+        "claim_id": claim_id,
+        "claim": claim,
+        "comparison": f"{planner_label(a)} vs {planner_label(b)}",
+        "metric": metric,
+        "expected": expected if expected == DIRECTION_NONE else f"{planner_label(a)} {expected}",
+    }
+    if row is None or int(row["n_matched"]) == 0:
+        return {
+            **base,
+            "observed": "",
+            "statistic": np.nan,
+            "p_value": np.nan,
+            "rank_biserial": np.nan,
+            "median_difference": np.nan,
+            "n_pairs": 0,
+            "verdict": NOT_TESTABLE,
+            "note": "no matched pairs for these planners",
+        }
+    sign = -1.0 if flipped else 1.0
+    direction = str(row["direction"])
+    direction = _FLIP.get(direction, direction) if flipped else direction
+    p = float(row["p_value"])
+    if expected == DIRECTION_NONE:
+        ok = bool(np.isfinite(p) and p >= ALPHA)
+        note = str(row["note"]) or f"supported iff p >= {ALPHA}"
+    else:
+        ok = bool(np.isfinite(p) and p < ALPHA_STRONG and direction == expected)
+        note = str(row["note"]) or f"supported iff p < {ALPHA_STRONG} and direction {expected}"
+    return {
+        **base,
+        "observed": f"{planner_label(a)} {direction}"
+        if direction != DIRECTION_NONE
+        else DIRECTION_NONE,
+        "statistic": float(row["statistic"]),
+        "p_value": p,
+        "rank_biserial": sign * float(row["rank_biserial"]),
+        "median_difference": sign * float(row["median_difference"]),
+        "n_pairs": int(row["n_matched"]),
+        "verdict": SUPPORTED if ok else NOT_SUPPORTED,
+        "note": note,
+    }
+
+
+def _unsafe_rows(
+    trials: pd.DataFrame, planners: Sequence[str], audit_unsafe: dict[str, int] | None
+) -> list[dict[str, object]]:
+    ok = trials.loc[trials["status"] == "ok"]
+    rows = []
+    for planner in planners:
+        sub = ok.loc[ok["planner"] == planner]
+        total = int(sub["n_unsafe_collisions"].sum())
+        n_with = int((sub["n_unsafe_collisions"] > 0).sum())
+        recount = None if audit_unsafe is None else audit_unsafe.get(planner, 0)
+        observed = f"{total} unsafe collision(s) in {n_with} of {len(sub)} trials (trial counts)"
+        if recount is not None:
+            observed += f"; audit recount {recount}"
+        testable = len(sub) > 0
+        holds = testable and total == 0 and (recount in (None, 0))
+        rows.append(
+            {
+                "claim_id": "a",
+                "claim": "#UnsafeColl = 0 everywhere",
+                "comparison": planner_label(planner),
+                "metric": "n_unsafe_collisions",
+                "expected": "0",
+                "observed": observed,
+                "statistic": np.nan,
+                "p_value": np.nan,
+                "rank_biserial": np.nan,
+                "median_difference": np.nan,
+                "n_pairs": len(sub),
+                "verdict": (SUPPORTED if holds else NOT_SUPPORTED) if testable else NOT_TESTABLE,
+                "note": "judged at the planner's own Omega_max (CA: 0.3, S8)",
+            }
+        )
+    return rows
+
+
+def evaluate_claims(
+    pooled: pd.DataFrame,
+    trials: pd.DataFrame,
+    planners: Sequence[str],
+    audit_unsafe: dict[str, int] | None = None,
+) -> list[ClaimCheck]:
+    """Check claims (a)-(e) of S10.
+
+    Parameters
+    ----------
+    pooled
+        Pooled signed-rank tests (:func:`analysis.stats.pooled_tests`, zero_method 'wilcox').
+    trials
+        Trial table.
+    planners
+        Planners present.
+    audit_unsafe
+        Unsafe collisions per planner recounted by the audit at the judged threshold, or None.
+
+    Returns
+    -------
+    list of ClaimCheck
+        One per comparison; a claim is supported only if every one of its comparisons is, and
+        not testable if any comparison is not testable.
+    """
+    rows = _unsafe_rows(trials, planners, audit_unsafe)
+    spec = [
+        (
+            "b",
+            "CASI (0.6) and CASI (0.3) need fewer #Itr than CA (p < 0.001)",
+            "n_itr",
+            [(CASI_06, CA, DIRECTION_LOWER), (CASI_03, CA, DIRECTION_LOWER)],
+        ),
+        (
+            "c",
+            "CASI (0.6) needs fewer #Itr than CASI (0.3) (p < 0.001)",
+            "n_itr",
+            [(CASI_06, CASI_03, DIRECTION_LOWER)],
+        ),
+        (
+            "d",
+            "Both CASI have longer PlanTime than CA (p < 0.001)",
+            "plan_time_mean",
+            [(CASI_06, CA, DIRECTION_HIGHER), (CASI_03, CA, DIRECTION_HIGHER)],
+        ),
+        (
+            "e",
+            "No significant #SafeColl difference (p >= 0.05 for all pairs)",
+            "n_safe_collisions",
+            [
+                (CASI_06, CASI_03, DIRECTION_NONE),
+                (CASI_06, CA, DIRECTION_NONE),
+                (CASI_03, CA, DIRECTION_NONE),
+            ],
+        ),
+    ]
+    for claim_id, claim, metric, comparisons in spec:
+        for a, b, expected in comparisons:
+            rows.append(_comparison(claim_id, claim, pooled, metric, a, b, expected))
+    verdicts: dict[str, str] = {}
+    for row in rows:
+        claim_id = str(row["claim_id"])
+        current = verdicts.get(claim_id, SUPPORTED)
+        if row["verdict"] == NOT_TESTABLE or current == NOT_TESTABLE:
+            verdicts[claim_id] = NOT_TESTABLE
+        elif row["verdict"] == NOT_SUPPORTED:
+            verdicts[claim_id] = NOT_SUPPORTED
+        else:
+            verdicts[claim_id] = current
+    return [ClaimCheck(**row, claim_verdict=verdicts[str(row["claim_id"])]) for row in rows]  # type: ignore[arg-type]
+
+
+def claims_frame(checks: Sequence[ClaimCheck], note: str) -> pd.DataFrame:
+    """Claims as a table, every row carrying the completeness sentence.
+
+    Parameters
+    ----------
+    checks
+        Output of :func:`evaluate_claims`.
+    note
+        Completeness sentence.
+
+    Returns
+    -------
+    pandas.DataFrame
+        One row per comparison.
+    """
+    return pd.DataFrame([asdict(c) for c in checks]).assign(data_note=note)
+
+
+def claims_markdown(checks: Sequence[ClaimCheck]) -> str:
+    """The claims as a Markdown table (one line per comparison).
+
+    Parameters
+    ----------
+    checks
+        Output of :func:`evaluate_claims`.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
+    lines = ["| Claim | Verdict |", "|---|---|"]
+    seen: dict[str, ClaimCheck] = {}
+    for c in checks:
+        seen.setdefault(c.claim_id, c)
+    lines += [f"| ({c.claim_id}) {c.claim} | **{c.claim_verdict}** |" for c in seen.values()]
+    lines += [
+        "",
+        "| Claim | Comparison | Expected | Observed | p | r_rb | median A-B | n "
+        "| this comparison |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for c in checks:
+        p = "" if not np.isfinite(c.p_value) else f"{c.p_value:.3g}"
+        rb = "" if not np.isfinite(c.rank_biserial) else f"{c.rank_biserial:+.3f}"
+        med = "" if not np.isfinite(c.median_difference) else f"{c.median_difference:+.4g}"
+        lines.append(
+            f"| ({c.claim_id}) | {c.comparison} | {c.expected} | {c.observed} | {p} | {rb} | "
+            f"{med} | {c.n_pairs} | {c.verdict} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def write_claims(checks: Sequence[ClaimCheck], note: str, path: Path) -> Path:
+    """Write claims.csv.
+
+    Parameters
+    ----------
+    checks
+        Output of :func:`evaluate_claims`.
+    note
+        Completeness sentence.
+    path
+        Target file.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    claims_frame(checks, note).to_csv(path, index=False)
+    return path

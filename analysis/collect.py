@@ -1,0 +1,599 @@
+"""Check the records of a sweep against its manifest and tabulate one row per trial (S1, S10).
+
+Missing, duplicate, failed and unexpected trials are kept as explicit entries of a
+:class:`Collection` (and rows of the trial table), never dropped silently; every output states the
+gaps through :meth:`Completeness.sentence`.
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from analysis.records import (
+    RECORD_FILE,
+    GridKey,
+    LoadResult,
+    Manifest,
+    RecordError,
+    RecordProblem,
+    TrialRecord,
+    load_manifest,
+    load_records,
+)
+
+KEY_COLUMNS = ("env", "human", "planner", "trial")
+PAIR_COLUMNS = ("env", "human", "trial")
+
+STATUS_MISSING = "missing"
+
+CONFIG_KEYS_PER_TRIAL = frozenset(
+    {"trial", "seed", "experiment", "job", "output_dir"}
+    # pipeline.record.BOOKKEEPING_KEYS (left out of config_hash by the writer):
+    | {"results_dir", "experiment_name", "hydra", "workers", "progress"}
+)
+"""Config key names allowed to differ between the trials of one (env, behaviour, planner):
+they identify the trial or the run, not the method."""
+
+TRIAL_COLUMNS = (
+    "env",
+    "human",
+    "planner",
+    "trial",
+    "seed",
+    "status",
+    "n_itr",
+    "reached_goal",
+    "n_collisions",
+    "n_safe_collisions",
+    "n_unsafe_collisions",
+    "plan_time_mean",
+    "feasible_share",
+    "min_distance",
+    "containment_position_rate",
+    "containment_velocity_rate",
+    "wall_time_s",
+    "omega_max_judged",
+    "git_commit",
+    "config_hash",
+    "error",
+    "n_record_files",
+    "record_path",
+)
+
+
+@dataclass(frozen=True)
+class Duplicate:
+    """Several record files that declare the same grid key; ``used`` is the one analysed."""
+
+    key: GridKey
+    used: Path
+    set_aside: tuple[Path, ...]
+
+
+@dataclass(frozen=True)
+class PathMismatch:
+    """A record whose declared key does not match where it lies in the directory layout."""
+
+    path: Path
+    key: GridKey
+
+
+@dataclass(frozen=True)
+class MixedProvenance:
+    """One finding of mixed code versions or configs (S10 requires one code version)."""
+
+    kind: str
+    message: str
+    files: tuple[Path, ...]
+    """The records involved, those of the smallest groups (the odd ones) first."""
+
+
+@dataclass(frozen=True)
+class Completeness:
+    """How much of the expected grid the records cover."""
+
+    has_manifest: bool
+    n_expected: int
+    n_records: int
+    n_ok: int
+    """Ok records of expected trials (records not in the manifest are ``n_unexpected``)."""
+    n_failed: int
+    n_missing: int
+    n_duplicate_keys: int
+    n_unexpected: int
+    n_unreadable: int
+
+    @property
+    def complete(self) -> bool:
+        """True when every expected trial has exactly one ok record and nothing is odd."""
+        return (
+            self.has_manifest
+            and self.n_ok == self.n_expected
+            and self.n_failed == 0
+            and self.n_missing == 0
+            and self.n_duplicate_keys == 0
+            and self.n_unreadable == 0
+        )
+
+    def sentence(self) -> str:
+        """One line that every output carries to state the gaps of the grid."""
+        if not self.has_manifest:
+            head = (
+                f"No manifest: analysed the {self.n_ok} ok trial(s) found "
+                f"({self.n_failed} failed); completeness against the expected grid is unknown"
+            )
+        elif self.complete:
+            return f"Complete grid: {self.n_ok} of {self.n_expected} expected trials ok."
+        else:
+            head = (
+                f"PARTIAL grid: {self.n_ok} of {self.n_expected} expected trials ok, "
+                f"{self.n_missing} missing, {self.n_failed} failed"
+            )
+        extras = []
+        if self.n_duplicate_keys:
+            extras.append(f"{self.n_duplicate_keys} key(s) with duplicate records")
+        if self.n_unexpected:
+            extras.append(f"{self.n_unexpected} record(s) not in the manifest")
+        if self.n_unreadable:
+            extras.append(f"{self.n_unreadable} unreadable record file(s)")
+        return head + ("; " + ", ".join(extras) if extras else "") + "."
+
+
+@dataclass(frozen=True)
+class Collection:
+    """The records of one sweep, checked against its manifest."""
+
+    root: Path
+    manifest: Manifest | None
+    records: Mapping[GridKey, TrialRecord]
+    expected: tuple[GridKey, ...]
+    missing: tuple[GridKey, ...]
+    unexpected: tuple[GridKey, ...]
+    duplicates: tuple[Duplicate, ...]
+    problems: tuple[RecordProblem, ...]
+    path_mismatches: tuple[PathMismatch, ...]
+    mixed: tuple[MixedProvenance, ...]
+
+    @property
+    def ok_records(self) -> list[TrialRecord]:
+        """Records with status ok, in key order."""
+        return [r for k, r in sorted(self.records.items()) if r.ok]
+
+    @property
+    def failed(self) -> list[TrialRecord]:
+        """Records with status failed, in key order."""
+        return [r for k, r in sorted(self.records.items()) if not r.ok]
+
+    @property
+    def completeness(self) -> Completeness:
+        """Counts of ok / failed / missing / duplicate / unexpected / unreadable trials."""
+        expected = set(self.expected)
+        in_grid = [r for k, r in self.records.items() if k in expected]
+        n_ok = sum(1 for r in in_grid if r.ok)
+        return Completeness(
+            has_manifest=self.manifest is not None,
+            n_expected=len(self.expected),
+            n_records=len(self.records),
+            n_ok=n_ok,
+            n_failed=len(in_grid) - n_ok,
+            n_missing=len(self.missing),
+            n_duplicate_keys=len(self.duplicates),
+            n_unexpected=len(self.unexpected),
+            n_unreadable=len(self.problems),
+        )
+
+    def expected_per_cell(self) -> dict[tuple[str, str, str], int]:
+        """Expected number of trials per (env, human, planner); from the manifest if any."""
+        keys: Iterable[GridKey] = self.expected if self.manifest is not None else self.records
+        counts: dict[tuple[str, str, str], int] = defaultdict(int)
+        for key in keys:
+            counts[(key.env, key.human, key.planner)] += 1
+        return dict(counts)
+
+
+def canonical_record_path(root: Path, key: GridKey) -> Path:
+    """Where the record of ``key`` lies: ``DIR/<env>/<human>/<planner>/trial_<kk>/record.json``.
+
+    Parameters
+    ----------
+    root
+        The sweep directory.
+    key
+        The trial key.
+
+    Returns
+    -------
+    Path
+        The expected path.
+    """
+    return root / key.env / key.human / key.planner / f"trial_{key.trial:02d}" / RECORD_FILE
+
+
+def _choose(root: Path, key: GridKey, records: Sequence[TrialRecord]) -> TrialRecord:
+    canonical = canonical_record_path(root, key)
+    for record in records:
+        if record.path == canonical:
+            return record
+    return sorted(records, key=lambda r: str(r.path))[0]
+
+
+def _flatten(config: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(config, Mapping):
+        out: dict[str, Any] = {}
+        for name, value in config.items():
+            out.update(_flatten(value, f"{prefix}.{name}" if prefix else str(name)))
+        return out
+    return {prefix: config}
+
+
+def config_differences(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
+    """Dotted config paths whose values differ between two configs, ignoring per-trial keys.
+
+    Parameters
+    ----------
+    a, b
+        Two resolved configs.
+
+    Returns
+    -------
+    list of str
+        Sorted dotted paths that differ (present in one only, or with different values), except
+        those whose last component is in :data:`CONFIG_KEYS_PER_TRIAL`.
+    """
+    flat_a, flat_b = _flatten(a), _flatten(b)
+    out = []
+    for path in sorted(set(flat_a) | set(flat_b)):
+        if (
+            path.split(".")[-1] in CONFIG_KEYS_PER_TRIAL
+            or path.split(".")[0] in CONFIG_KEYS_PER_TRIAL
+        ):
+            continue
+        if flat_a.get(path, _ABSENT) != flat_b.get(path, _ABSENT):
+            out.append(path)
+    return out
+
+
+_ABSENT = object()
+
+
+def find_mixed_provenance(records: Sequence[TrialRecord]) -> list[MixedProvenance]:
+    """Find records from different code versions, experiments or configs (S10).
+
+    Parameters
+    ----------
+    records
+        The records to compare (one per key).
+
+    Returns
+    -------
+    list of MixedProvenance
+        Empty if all records share one git commit and one experiment name, and within each
+        (env, behaviour, planner) the configs agree except for per-trial keys.
+    """
+    out = []
+    for kind, attribute in (
+        ("git_commit", lambda r: r.provenance.git_commit),
+        ("experiment", lambda r: r.experiment),
+    ):
+        groups: dict[Any, list[Path]] = defaultdict(list)
+        for record in records:
+            groups[attribute(record)].append(record.path)
+        if len(groups) > 1:
+            parts = [
+                f"{value!s} ({len(paths)} records)"
+                for value, paths in sorted(groups.items(), key=str)
+            ]
+            out.append(
+                MixedProvenance(
+                    kind,
+                    f"records come from {len(groups)} different {kind} values: " + ", ".join(parts),
+                    # smallest groups first: the odd records are named before the error is cut
+                    tuple(p for paths in sorted(groups.values(), key=len) for p in paths),
+                )
+            )
+    cells: dict[tuple[str, str, str], list[TrialRecord]] = defaultdict(list)
+    for record in records:
+        cells[(record.key.env, record.key.human, record.key.planner)].append(record)
+    for cell, members in sorted(cells.items()):
+        by_hash: dict[str, list[TrialRecord]] = defaultdict(list)
+        for record in members:
+            by_hash[record.config_hash].append(record)
+        if len(by_hash) <= 1:
+            continue
+        reference = next(iter(by_hash.values()))[0]
+        differing: set[str] = set()
+        files: list[Path] = []
+        for group in by_hash.values():
+            diff = config_differences(reference.config, group[0].config)
+            if diff:
+                differing.update(diff)
+                files.extend(r.path for r in group)
+        if differing:
+            out.append(
+                MixedProvenance(
+                    "config",
+                    f"{'/'.join(cell)}: {len(by_hash)} config hashes; configs differ in "
+                    + ", ".join(sorted(differing)),
+                    (reference.path, *files),
+                )
+            )
+    return out
+
+
+def collect(loaded: LoadResult, manifest: Manifest | None) -> Collection:
+    """Match the loaded records against the manifest.
+
+    Parameters
+    ----------
+    loaded
+        Result of :func:`analysis.records.load_records`.
+    manifest
+        The sweep manifest, or None if there is none (then the records define the grid).
+
+    Returns
+    -------
+    Collection
+        One record per key (duplicates resolved and reported), missing / unexpected keys, path
+        mismatches and mixed-provenance findings.
+    """
+    by_key: dict[GridKey, list[TrialRecord]] = defaultdict(list)
+    mismatches = []
+    for record in loaded.records:
+        by_key[record.key].append(record)
+        if record.path != canonical_record_path(loaded.root, record.key):
+            mismatches.append(PathMismatch(record.path, record.key))
+    chosen: dict[GridKey, TrialRecord] = {}
+    duplicates = []
+    for key, group in sorted(by_key.items()):
+        used = _choose(loaded.root, key, group)
+        chosen[key] = used
+        if len(group) > 1:
+            aside = tuple(sorted(r.path for r in group if r is not used))
+            duplicates.append(Duplicate(key, used.path, aside))
+    if manifest is not None:
+        expected = tuple(sorted(set(manifest.trials)))
+        missing = tuple(k for k in expected if k not in chosen)
+        unexpected = tuple(k for k in sorted(chosen) if k not in set(expected))
+    else:
+        expected = tuple(sorted(chosen))
+        missing = ()
+        unexpected = ()
+    return Collection(
+        root=loaded.root,
+        manifest=manifest,
+        records=chosen,
+        expected=expected,
+        missing=missing,
+        unexpected=unexpected,
+        duplicates=tuple(duplicates),
+        problems=loaded.problems,
+        path_mismatches=tuple(mismatches),
+        mixed=tuple(find_mixed_provenance(list(chosen.values()))),
+    )
+
+
+def _row(record: TrialRecord, n_files: int) -> dict[str, Any]:
+    summary = record.summary
+    row: dict[str, Any] = {
+        "env": record.key.env,
+        "human": record.key.human,
+        "planner": record.key.planner,
+        "trial": record.key.trial,
+        "seed": record.seed,
+        "status": record.status,
+        "omega_max_judged": record.omega_max_judged,
+        "git_commit": record.provenance.git_commit,
+        "config_hash": record.config_hash,
+        "error": None if record.error is None else f"{record.error.type}: {record.error.message}",
+        "n_record_files": n_files,
+        "record_path": str(record.path),
+        "wall_time_s": record.provenance.wall_time_s,
+    }
+    if summary is not None:
+        row.update(
+            n_itr=summary.n_itr,
+            reached_goal=summary.reached_goal,
+            n_collisions=summary.n_collisions,
+            n_safe_collisions=summary.n_safe_collisions,
+            n_unsafe_collisions=summary.n_unsafe_collisions,
+            plan_time_mean=summary.plan_time_mean,
+            feasible_share=summary.feasible_share,
+            min_distance=summary.min_distance,
+            containment_position_rate=summary.containment_position_rate,
+            containment_velocity_rate=summary.containment_velocity_rate,
+            wall_time_s=summary.wall_time_s,
+        )
+    return row
+
+
+def trials_frame(collection: Collection) -> pd.DataFrame:
+    """One row per trial: every record, plus one ``status='missing'`` row per missing key.
+
+    Parameters
+    ----------
+    collection
+        The checked records.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :data:`TRIAL_COLUMNS`, sorted by key; metric columns are NaN for failed and
+        missing trials. ``n_record_files`` > 1 marks a key with duplicate records.
+    """
+    n_files = {d.key: 1 + len(d.set_aside) for d in collection.duplicates}
+    rows = [_row(r, n_files.get(k, 1)) for k, r in collection.records.items()]
+    for key in collection.missing:
+        rows.append(
+            {
+                "env": key.env,
+                "human": key.human,
+                "planner": key.planner,
+                "trial": key.trial,
+                "status": STATUS_MISSING,
+                "n_record_files": 0,
+            }
+        )
+    frame = pd.DataFrame(rows, columns=list(TRIAL_COLUMNS))
+    numeric = [
+        "n_itr",
+        "n_collisions",
+        "n_safe_collisions",
+        "n_unsafe_collisions",
+        "plan_time_mean",
+        "feasible_share",
+        "min_distance",
+        "containment_position_rate",
+        "containment_velocity_rate",
+        "wall_time_s",
+        "omega_max_judged",
+    ]
+    frame = frame.astype({name: "float64" for name in numeric})
+    frame = frame.astype({"trial": "int64", "n_record_files": "int64"})
+    return frame.sort_values(list(KEY_COLUMNS), kind="stable").reset_index(drop=True)
+
+
+def ok_trials(frame: pd.DataFrame) -> pd.DataFrame:
+    """The rows of trials with status ok (the ones with metrics).
+
+    Parameters
+    ----------
+    frame
+        Output of :func:`trials_frame`.
+
+    Returns
+    -------
+    pandas.DataFrame
+        A copy holding only ok trials.
+    """
+    return frame.loc[frame["status"] == "ok"].copy()
+
+
+def mean_and_se(values: np.ndarray) -> tuple[float, float, int]:
+    """Mean, standard error (sample std / sqrt(n)) and n of the finite values.
+
+    Parameters
+    ----------
+    values
+        1-D array; NaNs are ignored.
+
+    Returns
+    -------
+    tuple of (float, float, int)
+        NaN mean for n = 0; NaN standard error for n < 2.
+    """
+    finite = np.asarray(values, dtype=float)
+    finite = finite[np.isfinite(finite)]
+    n = int(finite.size)
+    if n == 0:
+        return (float("nan"), float("nan"), 0)
+    se = float(np.std(finite, ddof=1) / np.sqrt(n)) if n > 1 else float("nan")
+    return (float(np.mean(finite)), se, n)
+
+
+def write_trials_csv(frame: pd.DataFrame, path: Path) -> Path:
+    """Write the trial table.
+
+    Parameters
+    ----------
+    frame
+        Output of :func:`trials_frame`.
+    path
+        Target file.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    frame.to_csv(path, index=False)
+    return path
+
+
+class InputError(Exception):
+    """The input directory cannot be analysed; the message names the directory or files."""
+
+
+MAX_LISTED_FILES = 20
+"""How many file names an error message lists before summarising the rest."""
+
+
+def list_files(paths: Sequence[Path], limit: int = MAX_LISTED_FILES) -> str:
+    """Paths one per line (indented), at most ``limit`` then a count of the rest.
+
+    Parameters
+    ----------
+    paths
+        Files to name.
+    limit
+        Maximum listed.
+
+    Returns
+    -------
+    str
+        Text for an error message.
+    """
+    lines = [f"  {p}" for p in paths[:limit]]
+    if len(paths) > limit:
+        lines.append(f"  ... and {len(paths) - limit} more")
+    return "\n".join(lines)
+
+
+def gather(root: Path, exclude: Sequence[Path] = (), allow_unreadable: bool = False) -> Collection:
+    """Load and check the records under ``root`` (I/O), refusing unusable input.
+
+    Parameters
+    ----------
+    root
+        The sweep directory.
+    exclude
+        Directories not to search (the report directory).
+    allow_unreadable
+        If True, unreadable records are kept in ``Collection.problems`` instead of being fatal.
+
+    Returns
+    -------
+    Collection
+        The checked records.
+
+    Raises
+    ------
+    InputError
+        If ``root`` is not a directory, holds no record (empty or foreign directory), the
+        manifest is malformed, or (unless ``allow_unreadable``) some record cannot be read.
+    """
+    if not root.is_dir():
+        raise InputError(f"{root} is not a directory")
+    try:
+        manifest = load_manifest(root)
+    except RecordError as exc:
+        raise InputError(f"malformed manifest: {exc}") from None
+    loaded = load_records(root, exclude)
+    if loaded.problems and not allow_unreadable:
+        details = "\n".join(f"  {p.path}: {p.message}" for p in loaded.problems)
+        raise InputError(
+            f"{len(loaded.problems)} record file(s) under {root} cannot be read "
+            f"(fix or remove them, or pass --skip-unreadable to report them and go on):\n{details}"
+        )
+    if not loaded.records:
+        if loaded.problems:
+            raise InputError(f"no readable trial record under {root} (all are unreadable)")
+        if manifest is not None:
+            raise InputError(
+                f"{manifest.path} lists {len(manifest.trials)} trial(s) but no record "
+                f"({RECORD_FILE}) exists under {root}"
+            )
+        if loaded.n_other_files:
+            raise InputError(
+                f"{root} does not look like a sweep directory: it holds {loaded.n_other_files} "
+                f"file(s) but no {RECORD_FILE} and no manifest.json"
+            )
+        raise InputError(f"{root} is empty: no {RECORD_FILE} and no manifest.json found")
+    return collect(loaded, manifest)

@@ -1,0 +1,511 @@
+"""REPORT.md: table, tests, claims, figures, audit, grid completeness and provenance (S10)."""
+
+from __future__ import annotations
+
+import platform
+import subprocess
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from analysis.audit import AuditResult, format_disagreement, summary_frame
+from analysis.claims import ClaimCheck, claims_markdown
+from analysis.collect import Collection
+from analysis.figures import Snapshot
+from analysis.stats import (
+    ALTERNATIVE,
+    CORRECTION,
+    FAMILY_DESCRIPTION,
+    SENSITIVITY_ZERO_METHODS,
+    ZERO_METHOD,
+)
+from analysis.tables import TABLE_METRICS, human_label, planner_label
+
+MAX_LISTED = 40
+"""Longest list of keys written into REPORT.md; the CSVs have all of them."""
+ANALYSIS_PACKAGES = ("numpy", "scipy", "pandas", "matplotlib")
+HOLM_ALPHA = 0.05
+
+
+@dataclass(frozen=True)
+class ReportInputs:
+    """Everything REPORT.md shows (computed elsewhere)."""
+
+    collection: Collection
+    trials: pd.DataFrame
+    table_markdown: str
+    tests: pd.DataFrame
+    claims: tuple[ClaimCheck, ...]
+    audit: AuditResult
+    figures: tuple[Path, ...]
+    snapshot: Snapshot | None
+    snapshot_notes: tuple[str, ...]
+    out_dir: Path
+    command: str
+    allow_mixed: bool
+
+
+def _bullets(items: Sequence[str], limit: int = MAX_LISTED) -> list[str]:
+    lines = [f"- {item}" for item in items[:limit]]
+    if len(items) > limit:
+        lines.append(f"- ... and {len(items) - limit} more (see trials.csv)")
+    return lines
+
+
+def _fmt(value: object, spec: str = ".3g") -> str:
+    try:
+        number = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return str(value)
+    return "" if not np.isfinite(number) else format(number, spec)
+
+
+def _metric(name: object) -> str:
+    return TABLE_METRICS.get(str(name), str(name))
+
+
+def _pair(a: object, b: object) -> str:
+    return f"{planner_label(str(a))} vs {planner_label(str(b))}"
+
+
+def _relative(path: Path, base: Path) -> str:
+    try:
+        return path.resolve().relative_to(base.resolve()).as_posix()
+    except ValueError:
+        return path.as_posix()
+
+
+def completeness_section(inputs: ReportInputs) -> list[str]:
+    """Grid completeness: counts and every missing / failed / duplicate / odd trial by key."""
+    c = inputs.collection
+    comp = c.completeness
+    lines = ["## Grid completeness", "", f"**{comp.sentence()}**", ""]
+    if c.manifest is None:
+        lines += [
+            f"No `manifest.json` in `{c.root}`: the expected grid is unknown; the trials "
+            "found are analysed as they are.",
+            "",
+        ]
+    else:
+        lines += [
+            f"Manifest: `{c.manifest.path}` (experiment `{c.manifest.experiment}`, "
+            f"{len(c.manifest.trials)} trials, git commit `{c.manifest.git_commit}`).",
+            "",
+        ]
+    if c.missing:
+        lines += [f"Missing trials ({len(c.missing)}):", *_bullets([str(k) for k in c.missing]), ""]
+    failed = c.failed
+    if failed:
+        items = [
+            f"{r.key}: {r.error.type if r.error else ''}: {r.error.message if r.error else ''} "
+            f"(`{r.path}`)"
+            for r in failed
+        ]
+        lines += [
+            f"Failed trials ({len(failed)}), excluded from all metrics:",
+            *_bullets(items),
+            "",
+        ]
+    if c.duplicates:
+        items = [
+            f"{d.key}: analysed `{d.used}`; set aside " + ", ".join(f"`{p}`" for p in d.set_aside)
+            for d in c.duplicates
+        ]
+        lines += [f"Duplicate records ({len(c.duplicates)} keys):", *_bullets(items), ""]
+    if c.unexpected:
+        lines += [
+            f"Records not in the manifest ({len(c.unexpected)}), analysed:",
+            *_bullets([str(k) for k in c.unexpected]),
+            "",
+        ]
+    if c.problems:
+        lines += [
+            f"Unreadable record files ({len(c.problems)}), not analysed:",
+            *_bullets([f"`{p.path}`: {p.message}" for p in c.problems]),
+            "",
+        ]
+    if c.path_mismatches:
+        items = [f"`{m.path}` declares {m.key}" for m in c.path_mismatches]
+        lines += [
+            "Records outside the expected layout `DIR/<env>/<human>/<planner>/trial_<kk>/`:",
+            *_bullets(items),
+            "",
+        ]
+    ok = inputs.trials.loc[inputs.trials["status"] == "ok"]
+    not_reached = ok.loc[ok["reached_goal"] == False]  # noqa: E712 - object column of bools
+    if len(not_reached):
+        items = [
+            f"{r.env}/{r.human}/{r.planner}/trial_{int(r.trial):02d} (#Itr = {_fmt(r.n_itr, 'g')})"
+            for r in not_reached.itertuples()
+        ]
+        lines += [
+            f"Trials that did not reach the goal ({len(items)}; counted with #Itr as "
+            "recorded, S7):",
+            *_bullets(items),
+            "",
+        ]
+    return lines
+
+
+def tests_section(inputs: ReportInputs) -> list[str]:
+    """Pooled tests, the sensitivity check and the per-condition summary."""
+    tests = inputs.tests
+    pooled = tests.loc[(tests["scope"] == "pooled") & (tests["zero_method"] == ZERO_METHOD)]
+    lines = [
+        "## Wilcoxon signed-rank tests",
+        "",
+        "`scipy.stats.wilcoxon(d, zero_method=..., correction=False, alternative='two-sided', "
+        "method=...)` on `d = A - B`, pairs matched explicitly by (env, behaviour, trial) with an "
+        "inner join (S10, S11.7). Options: "
+        f"alternative=`{ALTERNATIVE}`, zero_method=`{ZERO_METHOD}` (main), "
+        f"correction=`{CORRECTION}`, "
+        "method decided by a copy of scipy's `auto` rule (n > 50: asymptotic; else exact without "
+        "zeros/ties; else permutation for n <= 13, asymptotic above) and reported per test. "
+        "Effect size r_rb = matched-pairs rank-biserial correlation on the non-zero differences "
+        "(negative: A lower). All-zero differences: test undefined, p = 1 by convention, noted.",
+        "",
+        "| Metric | A vs B | matched | dropped A/B | non-zero | statistic | p | method | r_rb | "
+        "median A-B | direction of A | note |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in pooled.itertuples():
+        lines.append(
+            f"| {_metric(r.metric)} | {_pair(r.planner_a, r.planner_b)} | {r.n_matched} | "
+            f"{r.n_dropped_a}/{r.n_dropped_b} | "
+            f"{r.n_nonzero} | {_fmt(r.statistic, '.1f')} | {_fmt(r.p_value)} | {r.method} | "
+            f"{_fmt(r.rank_biserial, '+.3f')} | {_fmt(r.median_difference, '+.4g')} | "
+            f"{r.direction} | {r.note} |"
+        )
+    lines += ["", "Sensitivity of the pooled p-values to the treatment of zero differences:", ""]
+    header = (
+        "| Metric | A vs B | "
+        + " | ".join(f"p ({z})" for z in (ZERO_METHOD, *SENSITIVITY_ZERO_METHODS))
+        + " |"
+    )
+    lines += [header, "|---|---|" + "---|" * (1 + len(SENSITIVITY_ZERO_METHODS))]
+    by = tests.loc[tests["scope"] == "pooled"].set_index(
+        ["metric", "planner_a", "planner_b", "zero_method"]
+    )
+    for r in pooled.itertuples():
+        ps = [
+            _fmt(by.loc[(r.metric, r.planner_a, r.planner_b, z), "p_value"])
+            for z in (ZERO_METHOD, *SENSITIVITY_ZERO_METHODS)
+        ]
+        lines.append(
+            f"| {_metric(r.metric)} | {_pair(r.planner_a, r.planner_b)} | " + " | ".join(ps) + " |"
+        )
+    per = tests.loc[tests["scope"] == "per_condition"]
+    lines += [
+        "",
+        f"Per condition ({FAMILY_DESCRIPTION}; Holm-adjusted p < {HOLM_ALPHA} counted):",
+        "",
+    ]
+    lines += [
+        "| Metric | A vs B | conditions tested | significant (Holm) | A lower | A higher |",
+        "|---|---|---|---|---|---|",
+    ]
+    if not per.empty:
+        for (metric, a, b), group in per.groupby(["metric", "planner_a", "planner_b"], sort=False):
+            sig = group.loc[group["p_holm"] < HOLM_ALPHA]
+            lines.append(
+                f"| {TABLE_METRICS.get(str(metric), metric)} | {planner_label(str(a))} vs "
+                f"{planner_label(str(b))} | {int((group['n_matched'] > 0).sum())} | {len(sig)} | "
+                f"{int((sig['direction'] == 'lower').sum())} | "
+                f"{int((sig['direction'] == 'higher').sum())} |"
+            )
+    lines += [
+        "",
+        "All rows (pooled, sensitivity, per condition with `p_holm`): "
+        "[wilcoxon.csv](wilcoxon.csv).",
+        "",
+    ]
+    return lines
+
+
+def audit_section(inputs: ReportInputs) -> list[str]:
+    """Audit totals per planner, the disagreements and the parameters used."""
+    audit = inputs.audit
+    summary = summary_frame(audit)
+    threshold = (
+        "each record's omega_max_judged" if audit.omega_max is None else f"{audit.omega_max:g}"
+    )
+    lines = [
+        "## Safety audit",
+        "",
+        "Collisions recomputed from `trajectory.npz` (S8: sub-steps 1..S with ||pR - pH|| below "
+        "the collision distance; Omega = (e+1)||vR - vH|| / (1/mR + 1/mH); unsafe if Omega > "
+        f"Omega_max at any colliding sub-step). Listing threshold: {threshold}. "
+        "Containment = share "
+        "of steps whose true next position / mean velocity lay in E^1 (S7 d).",
+        "",
+        "| Planner | trials | steps | collisions | unsafe (listing) | unsafe at 0.6 | "
+        "unsafe at 0.3 | "
+        "trial-written collisions / unsafe | containment p / v | disagreements |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in summary.loc[summary["level"] != "condition"].itertuples():
+        name = "all" if r.planner == "all" else planner_label(str(r.planner))
+        lines.append(
+            f"| {name} | {r.n_trials} | {r.n_steps} | {r.n_collisions} | {r.n_unsafe} | "
+            f"{r.n_unsafe_at_06} | {r.n_unsafe_at_03} | {r.n_recorded_collisions} / "
+            f"{r.n_recorded_unsafe} | {_fmt(r.containment_position_rate)} / "
+            f"{_fmt(r.containment_velocity_rate)} | {r.n_disagreements} |"
+        )
+    disagreements = audit.disagreements
+    lines.append("")
+    if disagreements:
+        lines += [
+            f"**ERROR: {len(disagreements)} disagreement(s) between the recomputation and "
+            "what the trials wrote:**",
+            "",
+            *_bullets([format_disagreement(d) for d in disagreements]),
+            "",
+        ]
+    else:
+        lines += ["No disagreement between the recomputed collisions and the trials' counts.", ""]
+    sources = Counter(tuple(sorted(a.params.sources.items())) for a in audit.audits)
+    for items, count in sources.items():
+        lines.append(
+            f"Parameters for {count} trial(s): "
+            + ", ".join(f"{k} from {v}" for k, v in items)
+            + "."
+        )
+    lines += [
+        "",
+        "Per event: [audit_collisions.csv](audit_collisions.csv); per condition and planner: "
+        "[audit_summary.csv](audit_summary.csv).",
+        "",
+    ]
+    return lines
+
+
+def _analysis_commit() -> str:
+    """Best-effort git commit of the analysis code (read-only ``git rev-parse``)."""
+    try:
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=Path(__file__).parent,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return "unknown"
+    return out.stdout.strip() or "unknown"
+
+
+def provenance_section(inputs: ReportInputs) -> list[str]:
+    """Git commits, packages, machines and times of the records, and of this analysis."""
+    records = list(inputs.collection.records.values())
+    lines = ["## Provenance", ""]
+    commits = Counter(str(r.provenance.git_commit) for r in records)
+    dirty = sum(1 for r in records if r.provenance.git_dirty)
+    lines.append(
+        "Git commit(s) of the records: "
+        + ", ".join(f"`{c}` ({n})" for c, n in commits.most_common())
+        + "."
+    )
+    manifest = inputs.collection.manifest
+    if manifest is not None and manifest.git_commit and set(commits) != {manifest.git_commit}:
+        lines.append(
+            f"**The manifest was written by commit `{manifest.git_commit}`, which differs from "
+            "the records' commit(s).**"
+        )
+    if dirty:
+        lines.append(
+            f"**{dirty} record(s) were produced from a working tree with uncommitted changes.**"
+        )
+    for label, attr in (("Python", "python"), ("Platform", "platform"), ("Machine", "hostname")):
+        values = Counter(str(getattr(r.provenance, attr)) for r in records)
+        lines.append(f"{label}: " + ", ".join(f"{v} ({n})" for v, n in values.most_common()) + ".")
+    versions: dict[str, Counter[str]] = {}
+    for r in records:
+        for name, version in r.provenance.packages.items():
+            versions.setdefault(name, Counter())[version] += 1
+    if versions:
+        lines += ["", "| Package | version(s) in the records |", "|---|---|"]
+        for name in sorted(versions):
+            flag = " **(differs)**" if len(versions[name]) > 1 else ""
+            lines.append(
+                f"| {name} | "
+                + ", ".join(f"{v} ({n})" for v, n in versions[name].most_common())
+                + f"{flag} |"
+            )
+    starts = sorted(r.provenance.started_at for r in records if r.provenance.started_at)
+    ends = sorted(r.provenance.finished_at for r in records if r.provenance.finished_at)
+    walls = [r.provenance.wall_time_s for r in records if r.provenance.wall_time_s is not None]
+    lines.append("")
+    if starts and ends:
+        lines.append(
+            f"Trials ran from {starts[0]} to {ends[-1]}; total trial wall time {sum(walls):.0f} s."
+        )
+    hashes = Counter(r.config_hash for r in records)
+    lines.append(f"Config hashes: {len(hashes)} distinct over {len(records)} records.")
+    analysis_versions = ", ".join(f"{p} {_version(p)}" for p in ANALYSIS_PACKAGES)
+    lines += [
+        "",
+        f"This analysis: git commit `{_analysis_commit()}`, Python {platform.python_version()}, "
+        f"{analysis_versions}, on {platform.node()}; "
+        f"generated {datetime.now(UTC).isoformat(timespec='seconds')} "
+        f"by `{inputs.command}`.",
+        "",
+    ]
+    return lines
+
+
+def _version(package: str) -> str:
+    try:
+        return metadata.version(package)
+    except metadata.PackageNotFoundError:
+        return "not installed"
+
+
+def mixed_section(inputs: ReportInputs) -> list[str]:
+    """Warning section for mixed provenance (present only with --allow-mixed)."""
+    mixed = inputs.collection.mixed
+    if not mixed:
+        return []
+    lines = [
+        "## WARNING: mixed provenance",
+        "",
+        "The records do not all come from one code version / config; the analysis was run "
+        "with `--allow-mixed`. Every record's commit and config hash: "
+        "[provenance.csv](provenance.csv).",
+        "",
+    ]
+    for finding in mixed:
+        lines.append(f"- **{finding.kind}**: {finding.message}")
+        lines += [f"  - `{p}`" for p in finding.files[:10]]
+        if len(finding.files) > 10:
+            lines.append(f"  - ... and {len(finding.files) - 10} more")
+    lines.append("")
+    return lines
+
+
+def render_report(inputs: ReportInputs) -> str:
+    """The text of REPORT.md.
+
+    Parameters
+    ----------
+    inputs
+        Everything computed by the analysis.
+
+    Returns
+    -------
+    str
+        Markdown.
+    """
+    note = inputs.collection.completeness.sentence()
+    lines = [
+        "# Reproduction report: Li et al., RSS 2021 (CA vs CASI)",
+        "",
+        f"Records: `{inputs.collection.root}`. {note}",
+        "",
+    ]
+    lines += mixed_section(inputs)
+    if inputs.audit.disagreements:
+        lines += [
+            f"> **Audit ERROR**: {len(inputs.audit.disagreements)} disagreement(s) between "
+            "recomputed collisions and the trial records (see Safety audit).",
+            "",
+        ]
+    lines += [
+        "## Table II",
+        "",
+        inputs.table_markdown,
+        "Also: [table2.tex](table2.tex), "
+        "[table2.csv](table2.csv) (with standard errors and n); one row per trial: "
+        "[trials.csv](trials.csv).",
+        "",
+    ]
+    lines += tests_section(inputs)
+    lines += [
+        "## The paper's claims (S10)",
+        "",
+        claims_markdown(inputs.claims),
+        f"Data: {note} Details: [claims.csv](claims.csv).",
+        "",
+    ]
+    lines += ["## Figures", ""]
+    for path in inputs.figures:
+        if path.suffix == ".png":
+            rel = _relative(path, inputs.out_dir)
+            lines += [f"![{path.stem}]({rel})", "", f"[{path.stem}.pdf]({rel[:-4]}.pdf)", ""]
+    if inputs.snapshot is not None:
+        s = inputs.snapshot
+        lines.append(
+            f"Fig. 4 shows {s.env}, {human_label(s.human)}, trial {s.trial}, step {s.step}: "
+            f"{s.reason}. Drawn: human's box, obstacle and robot goal (from the record's config), "
+            "the 4 stored predicted position ellipsoids, the executed robot plan, the human "
+            "positions at the start of the trial's earlier steps (the GP inputs added during the "
+            "trial; the 45 initial-dataset inputs are not stored and not drawn)."
+        )
+        lines += [f"- {n}" for n in inputs.snapshot_notes]
+    else:
+        lines.append(
+            "Fig. 4 not drawn: no (env, behaviour, trial) has ok records for both planners."
+        )
+    lines.append("")
+    lines += audit_section(inputs)
+    lines += completeness_section(inputs)
+    lines += provenance_section(inputs)
+    return "\n".join(lines) + "\n"
+
+
+def provenance_frame(collection: Collection) -> pd.DataFrame:
+    """One row per record: key, git commit, dirty flag, config hash, hostname, path.
+
+    Parameters
+    ----------
+    collection
+        The records.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Sorted by key.
+    """
+    rows = [
+        {
+            "env": k.env,
+            "human": k.human,
+            "planner": k.planner,
+            "trial": k.trial,
+            "experiment": r.experiment,
+            "git_commit": r.provenance.git_commit,
+            "git_dirty": r.provenance.git_dirty,
+            "config_hash": r.config_hash,
+            "hostname": r.provenance.hostname,
+            "record_path": str(r.path),
+        }
+        for k, r in sorted(collection.records.items())
+    ]
+    return pd.DataFrame(rows)
+
+
+def write_report(text: str, out_dir: Path) -> Path:
+    """Write REPORT.md.
+
+    Parameters
+    ----------
+    text
+        Output of :func:`render_report`.
+    out_dir
+        Report directory.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / "REPORT.md"
+    path.write_text(text, encoding="utf-8")
+    return path

@@ -1,0 +1,119 @@
+"""Claims logic: p-value and direction (analysis.claims)."""
+
+from __future__ import annotations
+
+import pandas as pd
+
+from analysis.claims import NOT_SUPPORTED, NOT_TESTABLE, SUPPORTED, ClaimCheck, evaluate_claims
+
+PLANNERS = ["casi_06", "casi_03", "ca"]
+
+
+def _pooled(overrides: dict[tuple[str, str, str], tuple[float, float]]) -> pd.DataFrame:
+    """Pooled rows: (metric, a, b) -> (p, rank_biserial); default is the paper's result."""
+    default = {
+        ("n_itr", "casi_06", "casi_03"): (1e-5, -0.5),
+        ("n_itr", "casi_06", "ca"): (1e-6, -0.8),
+        ("n_itr", "casi_03", "ca"): (1e-6, -0.7),
+        ("plan_time_mean", "casi_06", "casi_03"): (0.2, 0.1),
+        ("plan_time_mean", "casi_06", "ca"): (1e-8, 0.9),
+        ("plan_time_mean", "casi_03", "ca"): (1e-8, 0.9),
+        ("n_safe_collisions", "casi_06", "casi_03"): (0.4, 0.2),
+        ("n_safe_collisions", "casi_06", "ca"): (0.3, 0.2),
+        ("n_safe_collisions", "casi_03", "ca"): (1.0, float("nan")),
+    }
+    default.update(overrides)
+    rows = []
+    for (metric, a, b), (p, rb) in default.items():
+        direction = (
+            "no difference" if not rb == rb or rb == 0 else ("lower" if rb < 0 else "higher")
+        )
+        rows.append(
+            {
+                "metric": metric,
+                "planner_a": a,
+                "planner_b": b,
+                "p_value": p,
+                "rank_biserial": rb,
+                "direction": direction,
+                "statistic": 1.0,
+                "median_difference": rb,
+                "n_matched": 450,
+                "note": "",
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _trials(unsafe: int = 0) -> pd.DataFrame:
+    rows = [
+        {"planner": p, "status": "ok", "n_unsafe_collisions": 0.0}
+        for p in PLANNERS
+        for _ in range(3)
+    ]
+    rows[0]["n_unsafe_collisions"] = float(unsafe)
+    return pd.DataFrame(rows)
+
+
+def _verdicts(checks: list[ClaimCheck]) -> dict[str, str]:
+    return {c.claim_id: c.claim_verdict for c in checks}
+
+
+def test_paper_result_supports_every_claim() -> None:
+    checks = evaluate_claims(_pooled({}), _trials(), PLANNERS, {"casi_06": 0})
+    assert _verdicts(checks) == dict.fromkeys("abcde", SUPPORTED)
+
+
+def test_direction_is_checked_not_only_p() -> None:
+    checks = evaluate_claims(
+        _pooled({("n_itr", "casi_06", "ca"): (1e-6, +0.8)}), _trials(), PLANNERS
+    )
+    assert _verdicts(checks)["b"] == NOT_SUPPORTED
+    row = next(c for c in checks if c.claim_id == "b" and c.comparison.startswith("CASI (0.6)"))
+    assert row.observed == "CASI (0.6) higher"
+
+
+def test_p_threshold_and_null_claim() -> None:
+    checks = evaluate_claims(
+        _pooled(
+            {
+                ("n_itr", "casi_06", "casi_03"): (0.002, -0.5),
+                ("n_safe_collisions", "casi_06", "ca"): (0.049, 0.3),
+            }
+        ),
+        _trials(),
+        PLANNERS,
+    )
+    verdicts = _verdicts(checks)
+    assert verdicts["c"] == NOT_SUPPORTED
+    assert verdicts["e"] == NOT_SUPPORTED
+    assert verdicts["b"] == SUPPORTED
+
+
+def test_unsafe_claim_uses_trial_counts_and_audit() -> None:
+    assert (
+        _verdicts(evaluate_claims(_pooled({}), _trials(unsafe=2), PLANNERS))["a"] == NOT_SUPPORTED
+    )
+    assert (
+        _verdicts(evaluate_claims(_pooled({}), _trials(), PLANNERS, {"ca": 1}))["a"]
+        == NOT_SUPPORTED
+    )
+
+
+def test_reversed_pair_order_is_flipped() -> None:
+    pooled = _pooled({})
+    sel = (pooled["metric"] == "plan_time_mean") & (pooled["planner_a"] == "casi_03")
+    pooled.loc[sel, ["planner_a", "planner_b", "rank_biserial", "direction"]] = [
+        "ca",
+        "casi_03",
+        -0.9,
+        "lower",
+    ]
+    checks = evaluate_claims(pooled, _trials(), PLANNERS)
+    assert _verdicts(checks)["d"] == SUPPORTED
+
+
+def test_missing_planner_not_testable() -> None:
+    pooled = _pooled({})
+    pooled = pooled.loc[(pooled["planner_a"] != "casi_03") & (pooled["planner_b"] != "casi_03")]
+    assert _verdicts(evaluate_claims(pooled, _trials(), PLANNERS))["c"] == NOT_TESTABLE
