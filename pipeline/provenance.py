@@ -1,0 +1,78 @@
+"""Where a record came from: code version, packages, machine, time (issue: trial record)."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import functools
+import platform
+import socket
+import subprocess
+import sys
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+#: Distributions whose versions every record lists.
+TRACKED_PACKAGES = (
+    "casadi",
+    "numpy",
+    "scipy",
+    "pandas",
+    "pymunk",
+    "hydra-core",
+    "omegaconf",
+    "hydra-joblib-launcher",
+    "matplotlib",
+)
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+
+
+def utc_now() -> str:
+    """Current time as ISO 8601 UTC with seconds precision."""
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
+
+
+def _git(*args: str) -> str | None:
+    try:
+        out = subprocess.run(
+            ["git", *args],
+            cwd=REPO_ROOT,
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip()
+
+
+@functools.cache
+def code_version() -> dict[str, Any]:
+    """Git commit and dirty flag of the checkout the code runs from (cached per process).
+
+    Results directories, virtual environments and caches are ignored by git, so they do not
+    make the tree dirty.
+    """
+    commit = _git("rev-parse", "HEAD")
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    return {"git_commit": commit, "git_dirty": bool(status) if status is not None else None}
+
+
+@functools.cache
+def environment_info() -> dict[str, Any]:
+    """Package versions, Python and platform (cached per process)."""
+    packages: dict[str, str | None] = {}
+    for name in TRACKED_PACKAGES:
+        try:
+            packages[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            packages[name] = None
+    return {
+        "packages": packages,
+        "python": sys.version.split()[0],
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "hostname": socket.gethostname(),
+    }
