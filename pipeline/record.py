@@ -25,6 +25,8 @@ RECORD_FILE = "record.json"
 TRAJECTORY_FILE = "trajectory.npz"
 STATUS_OK = "ok"
 STATUS_FAILED = "failed"
+#: Permissions of written files (mkstemp creates them owner-only).
+RECORD_MODE = 0o644
 
 #: Config keys that do not change what a trial computes (where it is written, how it is
 #: launched), so they are left out of the config hash.
@@ -70,7 +72,7 @@ def config_hash(config: Mapping[str, Any]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
-def _atomic_write_bytes(path: Path, data: bytes) -> None:
+def write_bytes_atomic(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -78,6 +80,7 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
             fh.write(data)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, RECORD_MODE)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -92,14 +95,14 @@ def write_trajectory(directory: Path, arrays: Mapping[str, np.ndarray]) -> Path:
     payload = {k: np.asarray(v) for k, v in arrays.items()}
     np.savez_compressed(buf, **payload)  # type: ignore[arg-type]  # numpy's stub types **kwds wrongly
     path = directory / TRAJECTORY_FILE
-    _atomic_write_bytes(path, buf.getvalue())
+    write_bytes_atomic(path, buf.getvalue())
     return path
 
 
 def write_record(directory: Path, record: Mapping[str, Any]) -> Path:
     """Write ``record.json`` atomically; call it after :func:`write_trajectory`."""
     path = directory / RECORD_FILE
-    _atomic_write_bytes(path, to_json_text(record).encode())
+    write_bytes_atomic(path, to_json_text(record).encode())
     return path
 
 

@@ -1,0 +1,37 @@
+# One trial of the study (S7), composed from one file per sweep axis and per parameter block (S9).
+#   python -m pipeline.run env=env2 human=to_robot planner=ca trial=3 results_dir=/tmp/r
+# A sweep is an experiment file: python -m pipeline.run -m experiment=smoke
+defaults:
+  - env: env1
+  - human: indep
+  - planner: casi_06
+  - world: default
+  - robot: default
+  - gp: default
+  - reachability: default
+  - safety: default
+  - solver: ipopt
+  - loop: default
+  - _self_
+  - experiment: null
+  - override hydra/sweeper: trials        # pre-flight, manifest, resume, progress (S9)
+  - override hydra/launcher: joblib       # local parallel workers (S9)
+  - override hydra/job_logging: quiet
+
+experiment_name: single      # names the results folder and the manifest
+seed: 2021                   # S1.5 base seed; a trial's seed derives from (seed, env, human, trial)
+trial: 0                     # S1.5 trial index, 0 .. n_trials - 1
+n_trials: 30                 # S1.5 trials per (env, behaviour, planner)
+results_dir: results/${experiment_name}
+
+hydra:
+  run:
+    dir: ${results_dir}/.hydra/run
+  sweep:
+    dir: ${results_dir}/.hydra/sweep
+    subdir: jobs             # one shared folder: the trial records are the per-job output
+  output_subdir: null        # the trial record holds the resolved config; no per-job copies
+  job:
+    chdir: false
+  launcher:
+    n_jobs: -1               # one worker per core; e.g. hydra.launcher.n_jobs=1

@@ -1,0 +1,29 @@
+"""Registers the ``trials`` sweeper in Hydra's ConfigStore (``hydra/sweeper=trials``).
+
+No ``from __future__ import annotations`` here: Hydra loads plugin modules in a way that
+breaks dataclasses with string annotations.
+"""
+
+from dataclasses import dataclass
+from typing import Dict, Optional  # noqa: UP035  (OmegaConf reads these annotations)
+
+from hydra.core.config_store import ConfigStore
+
+
+@dataclass
+class TrialSweeperConf:
+    """Settings of :class:`hydra_plugins.casi_sweeper.sweeper.TrialSweeper`."""
+
+    _target_: str = "hydra_plugins.casi_sweeper.sweeper.TrialSweeper"
+    # Sweep axes, as in Hydra's basic sweeper (experiment files set them).
+    params: Optional[Dict[str, str]] = None  # noqa: UP006, UP045
+    # Jobs handed to the launcher at once; progress is reported after each batch.
+    # None: about 20 batches, at least 4 jobs per worker.
+    max_batch_size: Optional[int] = None  # noqa: UP045
+    # Skip trials whose ok record exists for the same config (resume).
+    skip_done: bool = True
+
+
+ConfigStore.instance().store(
+    group="hydra/sweeper", name="trials", node=TrialSweeperConf, provider="casi-repro"
+)

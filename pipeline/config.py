@@ -1,0 +1,409 @@
+"""From a composed Hydra config to the typed settings of one trial (S9).
+
+The frozen dataclasses of ``envs2d`` and ``pipeline`` are the schema: every config block is read
+into its dataclass field by field, so an unknown key (a typo), a missing required key or a value
+of the wrong type fails here, before any compute starts, with a :class:`ConfigError` naming the
+config file, the key path and the value. Values checked by a dataclass's own ``__post_init__``
+(for example a negative ``Omega_max``) are reported the same way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from envs2d.behaviour import HumanBehaviour, load_behaviour
+from envs2d.dataset import DatasetParams
+from envs2d.environment import Environment, load_environment
+from envs2d.grid import Grid
+from envs2d.validation import ConfigError
+from envs2d.world import WorldParams
+from pipeline.ellipsoids import ReachabilityParams
+from pipeline.planner import PlannerSpec, RobotParams, SolverOptions
+from pipeline.safety import SafetyParams
+
+#: Config groups and the file each choice comes from (``conf/<group>/<choice>.yaml``).
+GROUPS = (
+    "env",
+    "human",
+    "planner",
+    "world",
+    "robot",
+    "gp",
+    "reachability",
+    "safety",
+    "solver",
+    "loop",
+)
+
+PLANNER_KINDS = ("ca", "casi")
+
+
+class SettingsError(ConfigError):
+    """A composed config is invalid; the message names the file, the key and the value."""
+
+
+@dataclass(frozen=True)
+class GPParams:
+    """Fitting and buffer settings of the GP (S3)."""
+
+    initial_signal_variance: float = 1.0
+    """S3: starting signal variance of the fit."""
+    initial_lengthscale: float = 1.0
+    """S3: starting value of every ARD lengthscale."""
+    initial_noise_variance: float = 1.0
+    """S3: starting noise variance."""
+    noise_jitter: float = 1e-5
+    """S3: the noise variance is fixed at its optimum plus this."""
+    max_points: int = 100
+    """S3: size of the padded parameter buffers (45 initial pairs + at most 50 steps)."""
+
+
+@dataclass(frozen=True)
+class LoopParams:
+    """The closed loop of one trial (S7) and its initial dataset (S2.5)."""
+
+    max_steps: int = 50
+    """S7: at most 50 steps; a trial that never reaches the goal counts #Itr = 50."""
+    dataset_starts: tuple[tuple[float, float], ...] = ((0.3, 0.0), (0.25, 0.0), (0.35, 0.0))
+    """S2.5: start positions of the three non-interactive rollouts."""
+    dataset_steps: int = 15
+    """S2.5: steps per rollout (3 x 15 = 45 pairs)."""
+    store_trajectory: bool = True
+    """Write the sub-step trajectory (``trajectory.npz``) beside the record (S8 audit)."""
+
+
+@dataclass(frozen=True)
+class SafetyConfig:
+    """Impact model and collision rule (S5, S8)."""
+
+    restitution: float = 1.0
+    """S5: coefficient of restitution e."""
+    human_mass: float = 0.5
+    """S5: mH."""
+    robot_mass: float = 1.0
+    """S5: mR."""
+    theta1: float = 0.01
+    """S5: surrogate slope for C_CA < 0."""
+    theta2: float = 1000.0
+    """S5: surrogate slope for C_CA >= 0."""
+    collision_distance: float = 0.05
+    """S8: a sub-step is a collision when ||pR - pH|| is below this."""
+
+
+@dataclass(frozen=True)
+class PlannerConfig:
+    """One planner of the study (S1.4)."""
+
+    name: str
+    """Config name (``ca``, ``casi_06``, ``casi_03``)."""
+    safety: str
+    """``ca`` (collision avoidance only) or ``casi`` (collision avoidance OR safe impact)."""
+    omega_max_judged: float
+    """S8: Omega_max at which this planner's collisions are judged (CA: 0.3)."""
+    omega_max: float | None = None
+    """S1.4: Omega_max of the safe-impact constraint (CASI only)."""
+    label: str = ""
+    """Label in tables and figures."""
+
+    def __post_init__(self) -> None:
+        if self.safety not in PLANNER_KINDS:
+            raise ValueError(f"safety must be one of {PLANNER_KINDS}, got {self.safety!r}")
+        if self.safety == "casi" and self.omega_max is None:
+            raise ValueError("a casi planner needs omega_max")
+        for name in ("omega_max", "omega_max_judged"):
+            value = getattr(self, name)
+            if value is not None and not value > 0.0:
+                raise ValueError(f"{name} must be > 0, got {value}")
+
+
+@dataclass(frozen=True)
+class TrialKey:
+    """Where a trial sits in the grid (S1.5)."""
+
+    experiment: str
+    env: str
+    human: str
+    planner: str
+    trial: int
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain mapping for the record."""
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class TrialSettings:
+    """Everything one trial needs, validated (S7)."""
+
+    key: TrialKey
+    base_seed: int
+    environment: Environment
+    behaviour: HumanBehaviour
+    world: WorldParams
+    dataset: DatasetParams
+    planner: PlannerSpec
+    planner_config: PlannerConfig
+    gp: GPParams
+    loop: LoopParams
+    safety: SafetyConfig
+    results_dir: Path
+    config: dict[str, Any]
+    """The resolved config as plain data (written into the record)."""
+
+    @property
+    def judge(self) -> SafetyParams:
+        """Impact model at the planner's judging threshold (S8)."""
+        s = self.safety
+        return SafetyParams(
+            omega_max=self.planner_config.omega_max_judged,
+            restitution=s.restitution,
+            robot_mass=s.robot_mass,
+            human_mass=s.human_mass,
+            theta1=s.theta1,
+            theta2=s.theta2,
+        )
+
+
+# ---------------------------------------------------------------------------- generic reader
+
+
+def _convert(value: Any, annotation: Any, source: str, key: str) -> Any:
+    """Check and convert one config value against a dataclass field annotation."""
+
+    def fail(reason: str) -> SettingsError:
+        return SettingsError(source, key, value, reason)
+
+    origin = typing.get_origin(annotation)
+    args = typing.get_args(annotation)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        (inner,) = [a for a in args if a is not type(None)]
+        return _convert(value, inner, source, key)
+    if dataclasses.is_dataclass(annotation):
+        return read_dataclass(annotation, value, source, key)  # type: ignore[arg-type]
+    if annotation is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise fail("expected a number")
+        if not math.isfinite(value):
+            raise fail("expected a finite number")
+        return float(value)
+    if annotation is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise fail("expected an integer")
+        return value
+    if annotation is bool:
+        if not isinstance(value, bool):
+            raise fail("expected true or false")
+        return value
+    if annotation is str:
+        if not isinstance(value, str):
+            raise fail("expected a string")
+        return value
+    if origin is tuple:
+        if not isinstance(value, list | tuple):
+            raise fail("expected a list")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], source, f"{key}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise fail(f"expected a list of {len(args)} items")
+        return tuple(
+            _convert(v, a, source, f"{key}[{i}]")
+            for i, (v, a) in enumerate(zip(value, args, strict=True))
+        )
+    if origin is dict:
+        if not isinstance(value, Mapping):
+            raise fail("expected a mapping")
+        return dict(value)
+    raise TypeError(f"unsupported field annotation {annotation!r} at {key}")
+
+
+def read_dataclass(cls: type[Any], mapping: Any, source: str, key: str) -> Any:
+    """Build the frozen dataclass ``cls`` from a config mapping, field by field.
+
+    Parameters
+    ----------
+    cls : type
+        A dataclass type; its fields are the allowed keys, its defaults the values of keys left
+        out.
+    mapping : Mapping
+        The config block.
+    source : str
+        The config file the block comes from, repeated in every error.
+    key : str
+        Key path of the block (e.g. ``world``), prefixed to every error's key.
+
+    Raises
+    ------
+    SettingsError
+        Unknown key, missing required key, wrong type, or a value the dataclass rejects.
+    """
+    if not isinstance(mapping, Mapping):
+        raise SettingsError(source, key, mapping, "expected a mapping")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    for name in mapping:
+        if name not in fields:
+            raise SettingsError(
+                source,
+                f"{key}.{name}",
+                mapping[name],
+                f"unknown key (allowed: {', '.join(sorted(fields))})",
+            )
+    kwargs: dict[str, Any] = {}
+    for name, f in fields.items():
+        if name in mapping:
+            kwargs[name] = _convert(mapping[name], hints[name], source, f"{key}.{name}")
+        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+            raise SettingsError(source, f"{key}.{name}", None, "missing required key")
+    try:
+        return cls(**kwargs)
+    except (ValueError, TypeError) as error:
+        # Dataclass checks start their message with the field they reject ("omega_max must
+        # be > 0"); name that key and its value rather than the whole block.
+        message = str(error)
+        field_name = message.split(" ", 1)[0]
+        if field_name in mapping:
+            raise SettingsError(
+                source, f"{key}.{field_name}", mapping[field_name], message
+            ) from error
+        raise SettingsError(source, key, dict(mapping), message) from error
+
+
+# ---------------------------------------------------------------------------- the trial
+
+
+def group_sources(choices: Mapping[str, Any] | None, conf_dir: str = "conf") -> dict[str, str]:
+    """The file behind each config group, for error messages.
+
+    Parameters
+    ----------
+    choices : Mapping or None
+        Hydra's ``runtime.choices`` (group -> chosen option); None outside Hydra.
+    conf_dir : str
+        The config directory as a user would name it.
+    """
+    out = {}
+    for group in GROUPS:
+        choice = None if choices is None else choices.get(group)
+        out[group] = (
+            f"{conf_dir}/{group}/{choice}.yaml (or a command-line override)"
+            if choice
+            else f"config key '{group}'"
+        )
+    return out
+
+
+def build_settings(
+    config: Mapping[str, Any], sources: Mapping[str, str] | None = None
+) -> TrialSettings:
+    """Validate a resolved config and build the settings of its trial.
+
+    Parameters
+    ----------
+    config : Mapping
+        The composed config as plain data (``OmegaConf.to_container(cfg, resolve=True)``),
+        without the ``hydra`` node.
+    sources : Mapping, optional
+        Group -> file, from :func:`group_sources`, for error messages.
+
+    Returns
+    -------
+    TrialSettings
+
+    Raises
+    ------
+    SettingsError
+        The first problem found, naming the file, the key and the value.
+    """
+    src = dict(group_sources(None)) if sources is None else dict(sources)
+    top = "the composed config (conf/config.yaml or a command-line override)"
+    for group in GROUPS:
+        if group not in config:
+            raise SettingsError(top, group, None, "missing config group")
+
+    world = read_dataclass(WorldParams, config["world"], src["world"], "world")
+    grid = Grid(world.grid)
+    environment = load_environment(config["env"], src["env"], grid)
+    behaviour = load_behaviour(config["human"], src["human"])
+    planner_config = read_dataclass(PlannerConfig, config["planner"], src["planner"], "planner")
+    robot = read_dataclass(RobotParams, config["robot"], src["robot"], "robot")
+    reachability = read_dataclass(
+        ReachabilityParams, config["reachability"], src["reachability"], "reachability"
+    )
+    safety = read_dataclass(SafetyConfig, config["safety"], src["safety"], "safety")
+    gp = read_dataclass(GPParams, config["gp"], src["gp"], "gp")
+    loop = read_dataclass(LoopParams, config["loop"], src["loop"], "loop")
+    solver = read_dataclass(SolverOptions, config["solver"], src["solver"], "solver")
+
+    n_trials = config.get("n_trials", 30)
+    trial = config.get("trial")
+    if isinstance(n_trials, bool) or not isinstance(n_trials, int) or n_trials < 1:
+        raise SettingsError(top, "n_trials", n_trials, "expected a positive integer")
+    if isinstance(trial, bool) or not isinstance(trial, int) or not 0 <= trial < n_trials:
+        raise SettingsError(top, "trial", trial, f"expected an integer in 0..{n_trials - 1}")
+    seed = config.get("seed")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise SettingsError(top, "seed", seed, "expected a non-negative integer")
+    if gp.max_points < len(loop.dataset_starts) * loop.dataset_steps + loop.max_steps:
+        raise SettingsError(
+            src["gp"],
+            "gp.max_points",
+            gp.max_points,
+            "must hold the initial dataset plus one pair per step "
+            f"({len(loop.dataset_starts)} x {loop.dataset_steps} + {loop.max_steps})",
+        )
+
+    spec = PlannerSpec(
+        safety=typing.cast(Any, planner_config.safety),
+        safety_params=SafetyParams(
+            omega_max=(
+                planner_config.omega_max
+                if planner_config.omega_max is not None
+                else planner_config.omega_max_judged
+            ),
+            restitution=safety.restitution,
+            robot_mass=safety.robot_mass,
+            human_mass=safety.human_mass,
+            theta1=safety.theta1,
+            theta2=safety.theta2,
+        ),
+        robot=robot,
+        reachability=reachability,
+        solver=solver,
+        gp_max_points=gp.max_points,
+    )
+    dataset = DatasetParams(
+        starts=loop.dataset_starts,
+        steps_per_rollout=loop.dataset_steps,
+        robot_position=robot.start,
+    )
+    key = TrialKey(
+        experiment=str(config.get("experiment_name", "single")),
+        env=environment.name,
+        human=behaviour.name,
+        planner=planner_config.name,
+        trial=trial,
+    )
+    return TrialSettings(
+        key=key,
+        base_seed=seed,
+        environment=environment,
+        behaviour=behaviour,
+        world=world,
+        dataset=dataset,
+        planner=spec,
+        planner_config=planner_config,
+        gp=gp,
+        loop=loop,
+        safety=safety,
+        results_dir=Path(str(config.get("results_dir", "results"))),
+        config=dict(config),
+    )
