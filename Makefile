@@ -48,6 +48,26 @@ test: lint ## Lint, type-check and run the test suite (what CI runs)
 test-slow: $(STAMP) ## The long checks (pytest -m slow)
 	$(PY) -m pytest -m slow
 
+.PHONY: reproduce
+reproduce: $(STAMP) ## The whole study: 1350 trials on local workers, then the analysis (results/paper/)
+	$(PY) -m pipeline.run -m experiment=paper results_dir=$(RESULTS)/paper hydra.launcher.n_jobs=$(JOBS)
+	$(PY) -m analysis $(RESULTS)/paper
+	$(PY) -m analysis.audit $(RESULTS)/paper
+
+.PHONY: smoke
+smoke: $(STAMP) ## A small sweep (18 trials) and its analysis (results/smoke/)
+	$(PY) -m pipeline.run -m experiment=smoke results_dir=$(RESULTS)/smoke hydra.launcher.n_jobs=$(JOBS)
+	$(PY) -m analysis $(RESULTS)/smoke
+	$(PY) -m analysis.audit $(RESULTS)/smoke
+
+.PHONY: status
+status: $(STAMP) ## Count the records of a sweep against its manifest (EXP=paper), also while it runs
+	$(PY) -m pipeline.status $(RESULTS)/$(or $(EXP),paper)
+
+.PHONY: bench
+bench: $(STAMP) ## Planner and trial benchmark: prints PlanTime, trial wall time, memory
+	$(PY) -m pipeline.bench
+
 .PHONY: render
 render: $(STAMP) ## Draw every environment with its MDP policy and human rollouts (results/figures/)
 	$(PY) -m envs2d.render --all --out $(RESULTS)/figures

@@ -125,3 +125,18 @@ def is_done(directory: Path, expected_hash: str) -> bool:
         and record.get("config_hash") == expected_hash
         and (Path(directory) / TRAJECTORY_FILE).is_file()
     )
+
+
+#: Record fields that measure time or place, not what the trial computed.
+VOLATILE_KEYS = frozenset(
+    {"provenance", "plan_time", "plan_time_mean", "wall_time_s", "planner_build_time_s"}
+)
+
+
+def strip_volatile(obj: Any) -> Any:
+    """A copy of a record without timings, timestamps and provenance (for determinism checks)."""
+    if isinstance(obj, Mapping):
+        return {k: strip_volatile(v) for k, v in obj.items() if k not in VOLATILE_KEYS}
+    if isinstance(obj, list | tuple):
+        return [strip_volatile(v) for v in obj]
+    return obj
