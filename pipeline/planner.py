@@ -10,6 +10,32 @@ Decision variables are the controls ``u^1..u^T`` (``T = 4``); positions and velo
 from the dynamics of S6.2 (``vR^t = vR^{t-1} + u^t``, ``pR^t = pR^{t-1} + vR^t dt``), which are
 linear, so eliminating them changes neither the feasible set nor the optimum, and keeps the NLP
 at 8 variables. Their bounds become named linear constraints.
+
+Two constraint vectors, one feasible set
+----------------------------------------
+The *named* constraints are the SPEC's own quantities (S5, S6.1: ``ca[t=..]``, ``si[t=..,i=..]``
+as ``C_SI - max(theta1 C_CA, theta2 C_CA)``, ``workspace[..]`` ...). Feasibility is always judged
+on them, re-evaluated numerically (S6.1). The vector IPOPT sees is an equivalent reformulation,
+chosen for speed (measured on 72 closed-loop problems, see ``pipeline.bench``):
+
+* ``E_p^1``, ``E_v^1`` depend on parameters only (S4 step 1), so they are computed numerically
+  before the solve and enter as parameters: one GP evaluation less in every function call
+  (Hessian 1.03 -> 0.93 ms), and the four ``workspace[t=1,..]`` rows, which are constant in
+  ``x`` (zero Jacobian rows, unfixable by IPOPT), leave the NLP; they are still checked.
+* The surrogate ``C_SI_i <= max(theta1 C_CA, theta2 C_CA)`` (S5) is passed to IPOPT as
+  ``min(C_SI_i / theta1, C_SI_i / theta2) - C_CA <= 0``, which has exactly the same zero
+  sub-level set for ``theta1, theta2 > 0`` (case split on the sign of ``C_SI_i``, see
+  :func:`surrogate_nlp_rows`). The SPEC form carries ``theta2 C_CA`` of order 1e4 (``C_CA`` is
+  ~1-100 when the robot is far from a small ellipsoid), i.e. slack values of 1e4, primal steps
+  ``||d||`` of 1e2-1e4 and dual infeasibilities of 1e5 in the first iterations, and its kink
+  sits at ``C_CA = 0``, exactly where CASI plans go (into an ellipsoid). The equivalent form is
+  of the scale of ``C_CA`` and its kink sits at ``C_SI = 0``, which the slow robot rarely meets.
+  CASI 0.6 iterations: median 18 -> 13, mean solve time 105 -> 25 ms; CASI 0.3: 32 -> 18.
+* The controls are scaled to ``w = u / u_max in [-1, 1]`` (an affine change of variables: the
+  barrier problem and the optimum are unchanged), so that IPOPT's ``bound_push`` (absolute 0.01)
+  does not move the human-free initial guess by a sixth of the control range.
+* The ellipsoid algebra of S4 (:func:`pipeline.ellipsoids.propagate`) is one SX function called
+  from the MX graph (fewer MX nodes; the GP stays in MX, see :mod:`pipeline.gp_casadi`).
 """
 
 from __future__ import annotations
@@ -25,16 +51,22 @@ from pipeline.ellipsoids import (
     Ellipsoid,
     EllipsoidExpr,
     ReachabilityParams,
-    predict_horizon,
+    first_step,
+    propagate,
     workspace_constraints,
 )
 from pipeline.gp_casadi import CasadiGP
 from pipeline.safety import SafetyParams, ca_constraint, si_constraints, surrogate_constraints
 
 SafetyKind = Literal["ca", "casi"]
+PlanStatus = Literal["feasible", "shifted", "stop"]
 
 #: Dimension of positions, velocities and controls (2-D benchmark).
 DIM = 2
+#: Numbers describing one ellipsoid in the parameter vector: centre (2) and shape (2 x 2).
+_ELLIPSOID_SIZE = DIM + DIM * DIM
+#: Rows of the workspace constraint (paper (b)) and of the SI / surrogate constraints (S5).
+_N_BOX_ROWS = 2 * DIM
 
 
 @dataclass(frozen=True)
@@ -174,6 +206,8 @@ class PlanResult:
         Names of the constraints violated by more than the tolerance (empty iff feasible).
     max_violation : float
         Largest constraint violation (0 if none).
+    objective : float
+        ``J`` of S6.1 at the returned plan.
     """
 
     feasible: bool
@@ -187,6 +221,7 @@ class PlanResult:
     velocity_ellipsoids: tuple[Ellipsoid, ...]
     violated: tuple[str, ...]
     max_violation: float
+    objective: float = float("nan")
 
 
 @dataclass(frozen=True)
@@ -226,6 +261,39 @@ def rollout(
     return positions, velocities
 
 
+def surrogate_nlp_rows(si_values: Any, ca_value: Any, theta1: float, theta2: float) -> Any:
+    """The CASI surrogate (S5, paper Eq. 4) in the equivalent form IPOPT is given.
+
+    ``C_SI <= max(theta1 C_CA, theta2 C_CA)`` holds iff
+    ``min(C_SI / theta1, C_SI / theta2) - C_CA <= 0`` (``0 < theta1 <= theta2``):
+
+    * ``C_SI >= 0``: the SPEC form needs ``C_CA >= 0`` and ``C_SI <= theta2 C_CA``, i.e.
+      ``C_CA >= C_SI / theta2``, which is the min (``C_SI / theta2 <= C_SI / theta1``) and
+      itself implies ``C_CA >= 0``;
+    * ``C_SI < 0``: the SPEC form holds for every ``C_CA >= 0`` and, for ``C_CA < 0``, iff
+      ``C_SI <= theta1 C_CA``, i.e. ``C_CA >= C_SI / theta1``; the min is ``C_SI / theta1 < 0``.
+
+    With a zero slope the quotient is undefined, and the SPEC form is returned unchanged.
+
+    Parameters
+    ----------
+    si_values : casadi expression, (4, 1)
+        ``C_SI_i`` (:func:`pipeline.safety.si_constraints`).
+    ca_value : casadi expression, scalar
+        ``C_CA`` (:func:`pipeline.safety.ca_constraint`).
+    theta1, theta2 : float
+        Surrogate slopes (S5).
+
+    Returns
+    -------
+    casadi expression, (4, 1)
+        Values whose ``<= 0`` sub-level set equals that of the S5 surrogate.
+    """
+    if theta1 <= 0.0 or theta2 <= 0.0 or theta1 > theta2:
+        return surrogate_constraints(si_values, ca_value, theta1, theta2)
+    return ca.fmin(si_values / theta1, si_values / theta2) - ca_value
+
+
 class Planner:
     """A built MPC solver for one :class:`PlannerSpec`; reuse it for every step and trial.
 
@@ -236,7 +304,9 @@ class Planner:
     Notes
     -----
     Building takes a fraction of a second; :attr:`build_time` records it. Constraint names
-    follow ``kind[t=..,i=..]`` so a violated constraint is reported by name (S6.1).
+    follow ``kind[t=..,i=..]`` so a violated constraint is reported by name (S6.1). The NLP
+    given to IPOPT is the equivalent reformulation described in the module docstring;
+    :attr:`constraint_names` name the SPEC's constraints, on which feasibility is judged.
     """
 
     def __init__(self, spec: PlannerSpec) -> None:
@@ -245,59 +315,86 @@ class Planner:
         self.gp = CasadiGP(spec.gp_max_points)
         robot = spec.robot
         horizon = robot.horizon
+        n_u = DIM * horizon
 
-        u = ca.MX.sym("u", DIM * horizon)
+        # Scaled controls w = u / u_max in [-1, 1] (module docstring).
+        scaled = ca.MX.sym("w", n_u)
+        u = scaled * robot.control_bound
         p_r0 = ca.MX.sym("pR0", DIM)
         v_r0 = ca.MX.sym("vR0", DIM)
-        p_h0 = ca.MX.sym("pH0", DIM)
         goal = ca.MX.sym("goal", DIM)
+        first = ca.MX.sym("E1", 2 * _ELLIPSOID_SIZE)  # E_p^1, E_v^1 (S4 step 1), numeric
         gp_parameters = ca.MX.sym("gp", self.gp.n_parameters)
-        parameters = ca.vertcat(p_r0, v_r0, p_h0, goal, gp_parameters)
+        parameters = ca.vertcat(p_r0, v_r0, goal, first, gp_parameters)
         controls = [u[DIM * t : DIM * (t + 1)] for t in range(horizon)]
         positions, velocities = rollout(p_r0, v_r0, controls, robot.dt)
 
-        def gp_eval(z: Any) -> tuple[Any, Any, Any]:
-            prediction = self.gp.predict(gp_parameters, z)
-            return prediction.mean, prediction.std, prediction.mean_jacobian_position
+        position_ellipsoids = [_unpack_ellipsoid(first[:_ELLIPSOID_SIZE])]
+        velocity_ellipsoids = [_unpack_ellipsoid(first[_ELLIPSOID_SIZE:])]
+        step = self._propagation_function()
+        for t in range(1, horizon):
+            # E^{t+1} linearised at zbar = (c_p^t, pR^t) (S4).
+            previous = position_ellipsoids[-1]
+            prediction = self.gp.predict(
+                gp_parameters, ca.vertcat(previous.centre, positions[t - 1])
+            )
+            c_p, q_p, c_v, q_v = step(
+                previous.centre,
+                previous.shape,
+                prediction.mean,
+                prediction.std,
+                prediction.mean_jacobian_position,
+            )
+            position_ellipsoids.append(EllipsoidExpr(c_p, q_p))
+            velocity_ellipsoids.append(EllipsoidExpr(c_v, q_v))
 
-        # E^1 from (pH0, pR0); E^{t+1} linearised at (c^t, pR^t) (S4).
-        robot_plan = ca.horzcat(p_r0, *positions[: horizon - 1]).T
-        position_ellipsoids, velocity_ellipsoids = predict_horizon(
-            p_h0, robot_plan, gp_eval, spec.reachability
+        named = self._dynamics_constraints(positions, velocities)
+        named += self._human_constraints(
+            positions, velocities, position_ellipsoids, velocity_ellipsoids, nlp_form=False
         )
-
-        constraints = self._dynamics_constraints(positions, velocities)
-        constraints += self._human_constraints(
-            positions, velocities, position_ellipsoids, velocity_ellipsoids
+        nlp_rows = self._dynamics_constraints(positions, velocities)
+        nlp_rows += self._human_constraints(
+            positions, velocities, position_ellipsoids, velocity_ellipsoids, nlp_form=True
         )
-        self.constraint_names = tuple(c.name for c in constraints)
-        g = ca.vertcat(*[c.expression for c in constraints])
-        self._lbg = np.array([c.lower for c in constraints], dtype=float)
-        self._ubg = np.array([c.upper for c in constraints], dtype=float)
-        bound = robot.control_bound
-        self._lbx = np.full(DIM * horizon, -bound)
-        self._ubx = np.full(DIM * horizon, bound)
+        self.constraint_names = tuple(c.name for c in named)
+        self._lbg = np.array([c.lower for c in named], dtype=float)
+        self._ubg = np.array([c.upper for c in named], dtype=float)
+        self._nlp_lbg = np.array([c.lower for c in nlp_rows], dtype=float)
+        self._nlp_ubg = np.array([c.upper for c in nlp_rows], dtype=float)
+        self._lbx = np.full(n_u, -1.0)
+        self._ubx = np.full(n_u, 1.0)
 
         objective = robot.control_weight * ca.sumsqr(u) + robot.terminal_weight * ca.sumsqr(
             positions[-1] - goal
         )
-        nlp = {"x": u, "p": parameters, "f": objective, "g": g}
+        nlp = {
+            "x": scaled,
+            "p": parameters,
+            "f": objective,
+            "g": ca.vertcat(*[c.expression for c in nlp_rows]),
+        }
         options: dict[str, Any] = {
             "print_time": spec.solver.print_time,
             "record_time": True,
             "ipopt": dict(spec.solver.ipopt),
         }
         self._solver = ca.nlpsol("safe_mpc", "ipopt", nlp, options)
-        self._g_function = ca.Function("constraints", [u, parameters], [g])
+        self._g_function = ca.Function(
+            "constraints", [scaled, parameters], [ca.vertcat(*[c.expression for c in named])]
+        )
+        self._objective_function = ca.Function("objective", [scaled, parameters], [objective])
         ellipsoid_outputs = []
         for e in (*position_ellipsoids, *velocity_ellipsoids):
             ellipsoid_outputs += [e.centre, e.shape]
-        self._ellipsoid_function = ca.Function("ellipsoids", [u, parameters], ellipsoid_outputs)
+        self._ellipsoid_function = ca.Function(
+            "ellipsoids", [scaled, parameters], ellipsoid_outputs
+        )
+        self._first_step_function = self._build_first_step()
 
         # The human-free problem (S6.1 initial guess): same objective and robot constraints.
         free = self._dynamics_constraints(positions, velocities)
         qp = {
-            "x": u,
+            "x": scaled,
             "p": ca.vertcat(p_r0, v_r0, goal),
             "f": objective,
             "g": ca.vertcat(*[c.expression for c in free]),
@@ -316,6 +413,37 @@ class Planner:
             },
         )
         self.build_time = time.perf_counter() - started
+
+    # ------------------------------------------------------------------ building blocks
+
+    def _propagation_function(self) -> ca.Function:
+        """S4 step t -> t+1 as one SX function ``(c, Q, mu, sigma, A) -> (c_p, Q_p, c_v, Q_v)``."""
+        centre = ca.SX.sym("c", DIM)
+        shape = ca.SX.sym("Q", DIM, DIM)
+        mean = ca.SX.sym("mu", DIM)
+        std = ca.SX.sym("sigma", DIM)
+        jacobian = ca.SX.sym("A", DIM, DIM)
+        position, velocity = propagate(
+            EllipsoidExpr(centre, shape), mean, std, jacobian, self.spec.reachability
+        )
+        return ca.Function(
+            "propagate",
+            [centre, shape, mean, std, jacobian],
+            [position.centre, position.shape, velocity.centre, velocity.shape],
+        )
+
+    def _build_first_step(self) -> ca.Function:
+        """``(pH0, pR0, gp) -> [c_p^1; vec Q_p^1; c_v^1; vec Q_v^1]`` (S4 step 1), for numbers."""
+        p_h0 = ca.MX.sym("pH0", DIM)
+        p_r0 = ca.MX.sym("pR0", DIM)
+        gp_parameters = ca.MX.sym("gp", self.gp.n_parameters)
+        prediction = self.gp.predict(gp_parameters, ca.vertcat(p_h0, p_r0))
+        reach = self.spec.reachability
+        position, velocity = first_step(p_h0, prediction.mean, prediction.std, reach.beta, reach.dt)
+        packed = ca.vertcat(
+            position.centre, ca.vec(position.shape), velocity.centre, ca.vec(velocity.shape)
+        )
+        return ca.Function("first_step", [p_h0, p_r0, gp_parameters], [packed])
 
     # ------------------------------------------------------------------ constraints
 
@@ -341,16 +469,25 @@ class Planner:
         velocities: list[Any],
         position_ellipsoids: list[EllipsoidExpr],
         velocity_ellipsoids: list[EllipsoidExpr],
+        *,
+        nlp_form: bool,
     ) -> list[_Constraint]:
+        """Paper (b) and the CA / CASI constraints; ``nlp_form`` selects IPOPT's equivalent rows.
+
+        In the NLP form the ``workspace[t=1,..]`` rows (constant in ``x``) are left out and the
+        surrogate is :func:`surrogate_nlp_rows`; otherwise every row is the SPEC's quantity.
+        """
         spec = self.spec
         lo, hi = spec.robot.human_workspace
         out: list[_Constraint] = []
         for t, e_p in enumerate(position_ellipsoids, start=1):
+            if nlp_form and t == 1:
+                continue  # E_p^1 is a parameter: checked numerically, not given to IPOPT
             # Paper (b): E_p^t inside P_H.
             values = workspace_constraints(e_p, (lo, lo), (hi, hi))
-            for i in range(4):
+            for i in range(_N_BOX_ROWS):
                 out.append(_Constraint(f"workspace[t={t},i={i + 1}]", values[i], -np.inf, 0.0))
-        rho = spec.safety_params.rho
+        safety = spec.safety_params
         for t, (p, v, e_p, e_v) in enumerate(
             zip(positions, velocities, position_ellipsoids, velocity_ellipsoids, strict=True),
             start=1,
@@ -359,20 +496,19 @@ class Planner:
             if spec.safety == "ca":
                 out.append(_Constraint(f"ca[t={t}]", c_ca, 0.0, np.inf))
                 continue
-            surrogate = surrogate_constraints(
-                si_constraints(v, e_v, rho),
-                c_ca,
-                spec.safety_params.theta1,
-                spec.safety_params.theta2,
-            )
-            for i in range(4):
-                out.append(_Constraint(f"si[t={t},i={i + 1}]", surrogate[i], -np.inf, 0.0))
+            si = si_constraints(v, e_v, safety.rho)
+            if nlp_form:
+                rows = surrogate_nlp_rows(si, c_ca, safety.theta1, safety.theta2)
+            else:
+                rows = surrogate_constraints(si, c_ca, safety.theta1, safety.theta2)
+            for i in range(_N_BOX_ROWS):
+                out.append(_Constraint(f"si[t={t},i={i + 1}]", rows[i], -np.inf, 0.0))
         return out
 
     # ------------------------------------------------------------------ solving
 
     def human_free_plan(self, robot_position: np.ndarray, robot_velocity: np.ndarray) -> np.ndarray:
-        """Controls of the problem without any human constraint (S6.1 initial guess).
+        """Controls ``(T * 2,)`` of the problem without any human constraint (S6.1 initial guess).
 
         Falls back to the straight line to the goal (constant velocity over the horizon) if the
         QP solver fails.
@@ -388,7 +524,7 @@ class Planner:
             ubg=self._free_ubg,
         )
         if self._qp.stats().get("success", False):
-            return np.asarray(solution["x"], dtype=float).ravel()
+            return np.asarray(solution["x"], dtype=float).ravel() * robot.control_bound
         return self.straight_line_plan(robot_position, robot_velocity)
 
     def straight_line_plan(
@@ -400,6 +536,26 @@ class Planner:
         control = np.zeros((robot.horizon, DIM))
         control[0] = velocity - robot_velocity
         return np.clip(control, -robot.control_bound, robot.control_bound).ravel()
+
+    def nlp_parameters(
+        self,
+        robot_position: np.ndarray,
+        robot_velocity: np.ndarray,
+        human_position: np.ndarray,
+        gp_parameters: np.ndarray | ca.DM,
+    ) -> ca.DM:
+        """NLP parameters: ``pR^0, vR^0, pR*``, the numeric ``E^1`` (S4) and the GP (S3)."""
+        gp = gp_parameters if isinstance(gp_parameters, ca.DM) else ca.DM(gp_parameters)
+        first = self._first_step_function(
+            np.asarray(human_position, dtype=float), np.asarray(robot_position, dtype=float), gp
+        )
+        return ca.vertcat(
+            ca.DM(np.asarray(robot_position, dtype=float)),
+            ca.DM(np.asarray(robot_velocity, dtype=float)),
+            ca.DM(np.asarray(self.spec.robot.goal, dtype=float)),
+            first,
+            gp,
+        )
 
     def solve(
         self,
@@ -429,19 +585,25 @@ class Planner:
         robot = self.spec.robot
         p_r = np.asarray(robot_position, dtype=float)
         v_r = np.asarray(robot_velocity, dtype=float)
-        parameters = np.concatenate(
-            [p_r, v_r, np.asarray(human_position, dtype=float), robot.goal, gp_parameters]
-        )
-        x0 = self.human_free_plan(p_r, v_r) if initial_guess is None else initial_guess
+        parameters = self.nlp_parameters(p_r, v_r, human_position, gp_parameters)
+        guess = self.human_free_plan(p_r, v_r) if initial_guess is None else initial_guess
+        x0 = np.asarray(guess, dtype=float).ravel() / robot.control_bound
         solution = self._solver(
-            x0=x0, p=parameters, lbx=self._lbx, ubx=self._ubx, lbg=self._lbg, ubg=self._ubg
+            x0=x0,
+            p=parameters,
+            lbx=self._lbx,
+            ubx=self._ubx,
+            lbg=self._nlp_lbg,
+            ubg=self._nlp_ubg,
         )
         stats = self._solver.stats()
-        x = np.asarray(solution["x"], dtype=float).ravel()
-        violated, max_violation = self._violations(x, parameters)
-        control = x.reshape(robot.horizon, DIM)
+        scaled = np.asarray(solution["x"], dtype=float).ravel()
+        violated, max_violation = self._violations(scaled, parameters)
+        control = (scaled * robot.control_bound).reshape(robot.horizon, DIM)
         positions, velocities = rollout(p_r, v_r, list(control), robot.dt)
-        ellipsoids = [np.asarray(v, dtype=float) for v in self._ellipsoid_function(x, parameters)]
+        ellipsoids = [
+            np.asarray(v, dtype=float) for v in self._ellipsoid_function(scaled, parameters)
+        ]
         pairs = [
             Ellipsoid(centre=ellipsoids[2 * k].ravel(), shape=ellipsoids[2 * k + 1])
             for k in range(2 * robot.horizon)
@@ -458,18 +620,79 @@ class Planner:
             velocity_ellipsoids=tuple(pairs[robot.horizon :]),
             violated=violated,
             max_violation=max_violation,
+            objective=float(self._objective_function(scaled, parameters)),
         )
 
-    def _violations(self, x: np.ndarray, parameters: np.ndarray) -> tuple[tuple[str, ...], float]:
-        """Re-evaluate every constraint at ``x``; names of those off by more than the tolerance."""
+    def _violations(self, scaled: np.ndarray, parameters: ca.DM) -> tuple[tuple[str, ...], float]:
+        """Re-evaluate every SPEC constraint at ``x``; names of those off by more than the tol."""
         tol = self.spec.solver.feasibility_tol
-        g = np.asarray(self._g_function(x, parameters), dtype=float).ravel()
+        g = np.asarray(self._g_function(scaled, parameters), dtype=float).ravel()
         excess = np.maximum(self._lbg - g, g - self._ubg)
         excess = np.where(np.isnan(g), np.inf, excess)
         names = [n for n, e in zip(self.constraint_names, excess, strict=True) if e > tol]
-        bound_excess = np.maximum(self._lbx - x, x - self._ubx)
+        bound = self.spec.robot.control_bound
+        control = scaled * bound
+        bound_excess = np.maximum(-bound - control, control - bound)
         for t, e in enumerate(bound_excess):
             if e > tol:
                 names.append(f"control[t={t // DIM + 1},{'xy'[t % DIM]}]")
         worst = float(max(np.max(excess, initial=0.0), np.max(bound_excess, initial=0.0)))
         return tuple(names), max(worst, 0.0)
+
+
+def _unpack_ellipsoid(values: Any) -> EllipsoidExpr:
+    """``[c (2); vec Q (4)]`` (column-major, as :func:`casadi.vec`) -> :class:`EllipsoidExpr`."""
+    return EllipsoidExpr(values[:DIM], ca.reshape(values[DIM:_ELLIPSOID_SIZE], DIM, DIM))
+
+
+class RecedingHorizon:
+    """The receding-horizon fallback of S6.2 (paper Alg. 1).
+
+    Holds the stored plan, ``(T, 2)`` controls, initially all safety stop (``u = 0``; the robot
+    is at rest at the start of a trial).
+
+    Parameters
+    ----------
+    horizon : int
+        ``T`` (S4, S6.1).
+    """
+
+    def __init__(self, horizon: int) -> None:
+        if horizon < 1:
+            raise ValueError(f"horizon must be >= 1, got {horizon}")
+        self._plan = np.zeros((horizon, DIM))
+        # How many entries of the stored plan still come from a feasible solution.
+        self._remaining = 0
+
+    @property
+    def plan(self) -> np.ndarray:
+        """The stored plan's controls ``(T, 2)`` after the last :meth:`step` (a copy)."""
+        return self._plan.copy()
+
+    def step(self, result: PlanResult) -> tuple[np.ndarray, PlanStatus]:
+        """Store or shift the plan for one step and return the control to execute (S6.2).
+
+        Parameters
+        ----------
+        result : PlanResult
+            This step's solve.
+
+        Returns
+        -------
+        executed_control : numpy.ndarray, shape (2,)
+            The first control of the stored plan.
+        plan_status : {"feasible", "shifted", "stop"}
+            ``"feasible"``: the new plan was stored; ``"shifted"``: the control is a remaining
+            entry of an earlier feasible plan; ``"stop"``: the stored plan is all safety stop.
+        """
+        status: PlanStatus
+        if result.feasible:
+            self._plan = np.array(result.control, dtype=float).reshape(self._plan.shape)
+            self._remaining = self._plan.shape[0]
+            status = "feasible"
+        else:
+            # Shift by one and append the safety stop u = 0.
+            self._plan = np.vstack([self._plan[1:], np.zeros((1, DIM))])
+            self._remaining = max(self._remaining - 1, 0)
+            status = "shifted" if self._remaining > 0 else "stop"
+        return self._plan[0].copy(), status
