@@ -60,7 +60,8 @@ LBFGSB_GRADIENT_TOLERANCE = 1e-5
 LBFGSB_FUNCTION_TOLERANCE = 2.220446049250313e-09
 
 # A line-search trial point of L-BFGS-B can land where K + sn^2 I is numerically singular (the
-# unbounded log-parameters are pushed far, e.g. the noise variance to exp(-50)). There the fit's
+# unbounded log-parameters are pushed far, e.g. the noise variance to exp(-50)), or so far out
+# that exp() overflows (seen on env1/indep with the dataset of default_rng(0)). There the fit's
 # objective returns this large finite value with a zero gradient, so the Moré-Thuente line search
 # backs off; an infinite value would make L-BFGS-B stop and report (false) convergence instead.
 FAILED_FACTORISATION_PENALTY = 1e10
@@ -354,10 +355,18 @@ def fit_hyperparameters(
     optimum = np.empty((n_out, n_in + 2))
 
     def objective(log_parameters: FloatArray, target: FloatArray) -> tuple[float, FloatArray]:
+        # A trial point so far out that exp() overflows, or where K + sn^2 I cannot be
+        # factorised, is treated like a failed factorisation: large value, zero gradient.
         try:
-            return negative_log_marginal_likelihood(log_parameters, squared_differences, target)
-        except np.linalg.LinAlgError:
+            with np.errstate(over="ignore", invalid="ignore"):
+                value, gradient = negative_log_marginal_likelihood(
+                    log_parameters, squared_differences, target
+                )
+        except (np.linalg.LinAlgError, OverflowError):
             return FAILED_FACTORISATION_PENALTY, np.zeros_like(log_parameters)
+        if not (math.isfinite(value) and np.all(np.isfinite(gradient))):
+            return FAILED_FACTORISATION_PENALTY, np.zeros_like(log_parameters)
+        return value, gradient
 
     for j in range(n_out):
         result = scipy.optimize.minimize(

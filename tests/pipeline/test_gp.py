@@ -251,3 +251,26 @@ def test_noise_jitter_is_added_to_the_optimum() -> None:
     )
     np.testing.assert_array_equal(jittered.lengthscales, plain.lengthscales)
     np.testing.assert_array_equal(jittered.signal_variance, plain.signal_variance)
+
+
+def test_fit_survives_overflowing_line_search_points() -> None:
+    """Regression: on env1/indep's initial data of default_rng(0) an L-BFGS-B trial point made
+    exp() overflow and the fit raised OverflowError; it must back off and return finite values."""
+    from envs2d.dataset import initial_dataset
+    from envs2d.files import load_behaviour_file, load_environment_file
+    from tests.pipeline.conftest import CONF_DIR
+
+    env = load_environment_file(CONF_DIR / "env" / "env1.yaml")
+    behaviour = load_behaviour_file(CONF_DIR / "human" / "indep.yaml")
+    data = initial_dataset(env, behaviour, np.random.default_rng(0))
+    hp = fit_hyperparameters(data.inputs, data.outputs)
+    for values in (hp.signal_variance, hp.lengthscales, hp.noise_variance):
+        assert np.all(np.isfinite(values)) and np.all(values > 0)
+    # The fit is a maximum: the start values (all 1) have a lower log marginal likelihood.
+    start = GPHyperparameters(
+        signal_variance=np.ones(2), lengthscales=np.ones((2, 4)), noise_variance=np.ones(2)
+    )
+    assert np.all(
+        log_marginal_likelihood(data.inputs, data.outputs, hp)
+        > log_marginal_likelihood(data.inputs, data.outputs, start)
+    )
