@@ -10,6 +10,7 @@ config file, the key path and the value. Values checked by a dataclass's own ``_
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import types
 import typing
@@ -62,7 +63,25 @@ class GPParams:
     noise_jitter: float = 1e-5
     """S3: the noise variance is fixed at its optimum plus this."""
     max_points: int = 100
-    """S3: size of the padded parameter buffers (45 initial pairs + at most 50 steps)."""
+    """S3: capacity of the padded parameter buffers (45 initial pairs + at most 50 steps)."""
+    buffer_sizes: tuple[int, ...] = (48, 56, 64, 80)
+    """Smaller padded buffers used while the dataset is small (the padding contributes exactly
+    zero, so the posterior is the same; the solve is faster). One NLP per size is built once per
+    process; every GP update still changes only parameter values (S3)."""
+
+    def __post_init__(self) -> None:
+        sizes = (*self.buffer_sizes, self.max_points)
+        if any(b <= a for a, b in itertools.pairwise(sizes)) or sizes[0] < 1:
+            raise ValueError(
+                f"buffer_sizes must be positive, ascending and below max_points, got {sizes}"
+            )
+
+    def buffer_size(self, n_points: int) -> int:
+        """The smallest buffer that holds ``n_points`` training pairs."""
+        for size in (*self.buffer_sizes, self.max_points):
+            if n_points <= size:
+                return size
+        raise ValueError(f"{n_points} GP points exceed gp.max_points = {self.max_points}")
 
 
 @dataclass(frozen=True)

@@ -8,6 +8,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import time
 import traceback
@@ -26,9 +27,8 @@ from pipeline.config import TrialSettings
 from pipeline.ellipsoids import contains
 from pipeline.gp import GPPosterior, fit_hyperparameters
 from pipeline.metrics import CollisionEvent, judge_step
-from pipeline.planner import Planner, PlannerSpec, rollout
+from pipeline.planner import Planner, PlannerSpec, RecedingHorizon, rollout
 from pipeline.provenance import code_version, environment_info, utc_now
-from pipeline.receding import RecedingHorizon
 from pipeline.seeds import trial_generators, trial_seed
 
 #: Trajectory arrays written per trial, each ``(n_steps, S + 1, 2)``.
@@ -76,14 +76,15 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
     settings : TrialSettings
         Validated settings (:func:`pipeline.config.build_settings`).
     planner : Planner, optional
-        A built planner for ``settings.planner``; by default the process-wide one.
+        A built planner to use for every step. By default the process-wide planner of
+        ``settings.planner`` whose GP buffer is the smallest that holds the current data
+        (``gp.buffer_sizes``).
 
     Returns
     -------
     TrialOutcome
     """
     started_at, started = utc_now(), time.perf_counter()
-    planner = planner if planner is not None else planner_for(settings.planner)
     key = settings.key
     seed = trial_seed(settings.base_seed, key.env, key.human, key.trial)
     generators = trial_generators(seed)
@@ -135,9 +136,18 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
             break  # S7.3: #Itr = max_steps, flagged by reached_goal = False
 
         # S7.2b: plan with the TRUE current human position and the current posterior.
-        result = planner.solve(p_r, v_r, p_h, planner.gp.pack(posterior))
+        step_planner = (
+            planner
+            if planner is not None
+            else planner_for(
+                dataclasses.replace(
+                    settings.planner, gp_max_points=gp_settings.buffer_size(posterior.n_points)
+                )
+            )
+        )
+        result = step_planner.solve(p_r, v_r, p_h, step_planner.gp.pack(posterior))
         control, plan_status = receding.step(result)
-        stored = receding.controls
+        stored = receding.plan
         plan_positions, plan_velocities = rollout(p_r, v_r, list(stored), dt)
 
         # S7.2c: the robot moves exactly as the planner's model predicts (S2.4, S6.2).
@@ -217,7 +227,6 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
             "n_initial": int(data.inputs.shape[0]),
             "hyperparameters": hyperparameters.to_dict(),
         },
-        "planner_build_time_s": planner.build_time,
         "omega_max_judged": settings.planner_config.omega_max_judged,
         "steps": steps,
         "summary": summary,
