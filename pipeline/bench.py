@@ -1,127 +1,126 @@
-"""Planner speed benchmark over realistic closed-loop problems (S6.1 PlanTime); ``make bench``.
+"""Benchmark of the planner and of whole trials, on real trials (``make bench``).
 
-Runs a minimal closed loop (S7 a-c, e: plan with the true human position, receding-horizon
-fallback of S6.2, one pymunk world step, GP update) for every planner kind over several
-environments, behaviours and seeds, and prints per kind: NLP build time, first-solve time,
-median / mean / p90 PlanTime (IPOPT wall time, CasADi ``t_wall_total``) and iterations, and the
-share of feasible solves. Run with ``OMP_NUM_THREADS=1``. The real trial is
-:func:`pipeline.trial.run_trial`; this loop only produces the problems the planner meets.
+Runs real trials (:func:`pipeline.trial.run_trial`, the same code a sweep runs) of every planner
+over a spread of environments, behaviours and trial indices in THIS process, as a sweep worker
+would, and prints:
+
+* per planner kind: NLP build time (every GP buffer size), first solve of the process,
+  median / mean / p90 PlanTime (IPOPT wall time, CasADi ``t_wall_total``, S6.1) and iterations
+  over all later solves, share of feasible solves;
+* per trial: median / mean / max wall time (data collection, GP fit, every step);
+* peak resident memory of the process.
+
+It measures; it asserts nothing. Thread counts are pinned to 1 (as in a sweep worker).
 """
 
 from __future__ import annotations
 
-import argparse
-import time
-import warnings
-from dataclasses import dataclass, field
+import os
 
-import numpy as np
+for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
-from envs2d.dataset import initial_dataset
-from envs2d.files import CONF_DIR, load_behaviour_file, load_environment_file
-from envs2d.world import World
-from pipeline.gp import GPPosterior, fit_hyperparameters
-from pipeline.planner import Planner, PlannerSpec, RecedingHorizon
-from pipeline.safety import SafetyParams
+import argparse  # noqa: E402
+import resource  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from collections import defaultdict  # noqa: E402
+from pathlib import Path  # noqa: E402
+from typing import Any, cast  # noqa: E402
 
-#: Planner kinds of S1.4: (safety definition, Omega_max).
-KINDS: dict[str, tuple[str, float]] = {
-    "ca": ("ca", 0.3),
-    "casi_06": ("casi", 0.6),
-    "casi_03": ("casi", 0.3),
-}
-#: (environment, behaviour) pairs benchmarked by default (S1.2, S1.3).
-CONDITIONS: tuple[tuple[str, str], ...] = (
+import numpy as np  # noqa: E402
+from hydra import compose, initialize_config_dir  # noqa: E402
+from omegaconf import OmegaConf  # noqa: E402
+
+from pipeline import trial as trial_module  # noqa: E402
+from pipeline.config import build_settings  # noqa: E402
+from pipeline.provenance import environment_info  # noqa: E402
+
+CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
+PLANNERS = ("ca", "casi_06", "casi_03")
+#: (environment, behaviour) conditions benchmarked by default: every env and every behaviour.
+CONDITIONS = (
     ("env1", "indep"),
     ("env2", "to_robot"),
     ("env3", "away_robot"),
     ("env4", "indep"),
     ("env5", "to_robot"),
+    ("env1", "away_robot"),
 )
-HUMAN_START = (0.3, 0.0)  # S2.5
-PERCENTILE = 90.0
 MS = 1e3
+PERCENTILE = 90.0
 
 
-@dataclass
-class KindStats:
-    """Solve statistics of one planner kind."""
-
-    build_time: float
-    first_solve: float = float("nan")
-    plan_times: list[float] = field(default_factory=list)
-    iterations: list[int] = field(default_factory=list)
-    feasible: list[bool] = field(default_factory=list)
+def compose_settings(overrides: list[str]) -> Any:
+    """Settings of one trial from the project's configs and ``overrides``."""
+    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=overrides)
+    plain = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
+    return build_settings(plain)
 
 
-def closed_loop(
-    planner: Planner, env: str, human: str, seed: int, max_steps: int, stats: KindStats
-) -> None:
-    """One minimal trial (S7 a-c, e); appends every solve to ``stats``."""
-    environment = load_environment_file(CONF_DIR / "env" / f"{env}.yaml")
-    behaviour = load_behaviour_file(CONF_DIR / "human" / f"{human}.yaml")
-    rng = np.random.default_rng(seed)
-    inputs, outputs = initial_dataset(environment, behaviour, rng)
-    posterior = GPPosterior(inputs, outputs, fit_hyperparameters(inputs, outputs))
-    robot = planner.spec.robot
-    world = World(environment, behaviour, rng)
-    world.reset(HUMAN_START, (0.0, 0.0), robot.start, (0.0, 0.0))
-    fallback = RecedingHorizon(robot.horizon)
-    goal = np.asarray(robot.goal)
-    for _ in range(max_steps):
-        state = world.state
-        if np.linalg.norm(state.robot_position - goal) < robot.goal_tolerance:
-            return
-        started = time.perf_counter()
-        result = planner.solve(
-            state.robot_position,
-            state.robot_velocity,
-            state.human_position,
-            planner.gp.pack(posterior),
-        )
-        if np.isnan(stats.first_solve):
-            stats.first_solve = time.perf_counter() - started
-        stats.plan_times.append(result.plan_time)
-        stats.iterations.append(result.iterations)
-        stats.feasible.append(result.feasible)
-        control, _ = fallback.step(result)
-        world.step(state.robot_velocity + control)  # S6.2: vR + u for the whole step
-        after = world.state
-        posterior = posterior.with_data(
-            np.concatenate([state.human_position, state.robot_position]),
-            after.human_position - state.human_position,
-        )
+def _stats(values: list[float], scale: float = 1.0) -> str:
+    a = np.asarray(values, dtype=float) * scale
+    if a.size == 0:
+        return "n=0"
+    return (
+        f"median {np.median(a):.1f} mean {a.mean():.1f} p{PERCENTILE:.0f} "
+        f"{np.percentile(a, PERCENTILE):.1f} max {a.max():.1f} (n={a.size})"
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
-    """Run the benchmark and print the figures (see the module docstring)."""
+    """Run the benchmark and print its figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=3, help="seeds per condition")
-    parser.add_argument("--max-steps", type=int, default=30, help="steps per trial")
+    parser.add_argument("--trials", type=int, default=3, help="trial indices per condition")
     args = parser.parse_args(argv)
-    for kind, (safety, omega_max) in KINDS.items():
-        planner = Planner(PlannerSpec(safety, SafetyParams(omega_max)))  # type: ignore[arg-type]
-        stats = KindStats(build_time=planner.build_time)
-        failed_fits = 0
-        for env, human in CONDITIONS:
-            for seed in range(args.seeds):
-                try:
-                    with warnings.catch_warnings():
-                        warnings.simplefilter("ignore", RuntimeWarning)
-                        closed_loop(planner, env, human, seed, args.max_steps, stats)
-                except (OverflowError, np.linalg.LinAlgError):
-                    failed_fits += 1  # GP fit failure (reported, not a planner figure)
-        times = np.asarray(stats.plan_times) * MS
-        iterations = np.asarray(stats.iterations)
+
+    plan_times: dict[str, list[float]] = defaultdict(list)
+    iterations: dict[str, list[int]] = defaultdict(list)
+    feasible: dict[str, list[bool]] = defaultdict(list)
+    first_solve: dict[str, float] = {}
+    trial_walls: list[float] = []
+    n_itr: dict[str, list[int]] = defaultdict(list)
+    started = time.perf_counter()
+    for env, human in CONDITIONS:
+        for planner in PLANNERS:
+            for trial in range(args.trials):
+                settings = compose_settings(
+                    [f"env={env}", f"human={human}", f"planner={planner}", f"trial={trial}"]
+                )
+                tic = time.perf_counter()
+                record = trial_module.run_trial(settings).record
+                trial_walls.append(time.perf_counter() - tic)
+                n_itr[planner].append(record["summary"]["n_itr"])
+                for k, step in enumerate(record["steps"]):
+                    if planner not in first_solve and k == 0:
+                        first_solve[planner] = step["plan_time"]
+                        continue
+                    plan_times[planner].append(step["plan_time"])
+                    iterations[planner].append(step["iterations"])
+                    feasible[planner].append(step["plan_status"] == "feasible")
+
+    info = environment_info()
+    print(f"machine: {info['platform']}, {os.cpu_count()} cores, Python {info['python']}")
+    print(
+        f"trials: {len(trial_walls)} ({args.trials} per condition x planner), wall {time.perf_counter() - started:.1f} s"
+    )
+    print("NLP build time per planner and GP buffer size:")
+    for built in trial_module.built_planners():
+        spec = built.spec
+        name = f"{spec.safety} {spec.safety_params.omega_max if spec.safety == 'casi' else ''}"
+        print(f"  {name:9s} buffer {spec.gp_max_points:3d}: {built.build_time:.3f} s")
+    for planner in PLANNERS:
         print(
-            f"{kind:8s} build {stats.build_time:.3f} s  first solve {stats.first_solve * MS:.1f} ms"
-            f"  solves {times.size}  PlanTime median {np.median(times):.1f} mean {times.mean():.1f}"
-            f" p90 {np.percentile(times, PERCENTILE):.1f} ms  iterations median"
-            f" {np.median(iterations):.0f} mean {iterations.mean():.1f}"
-            f" p90 {np.percentile(iterations, PERCENTILE):.0f}"
-            f"  feasible {np.mean(stats.feasible):.1%}  skipped trials {failed_fits}",
-            flush=True,
+            f"{planner:8s} first solve {first_solve.get(planner, float('nan')) * MS:.1f} ms | "
+            f"PlanTime ms {_stats(plan_times[planner], MS)} | "
+            f"iterations median {np.median(iterations[planner]):.0f} | "
+            f"feasible {np.mean(feasible[planner]):.1%} | mean #Itr {np.mean(n_itr[planner]):.1f}"
         )
+    print(f"trial wall time s: {_stats(trial_walls)}")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
+    print(f"peak resident memory of this process: {peak:.0f} MiB")
+    sys.stdout.flush()
 
 
 if __name__ == "__main__":

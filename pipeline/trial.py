@@ -55,6 +55,11 @@ def planner_for(spec: PlannerSpec) -> Planner:
     return _PLANNERS[key]
 
 
+def built_planners() -> list[Planner]:
+    """The planners this process has built so far (for the benchmark's build times)."""
+    return [_PLANNERS[k] for k in sorted(_PLANNERS)]
+
+
 @functools.lru_cache(maxsize=32)
 def _policy(environment: Any, grid: Grid, mdp: Any) -> Policy:
     return solve_policy(grid, environment, mdp)
