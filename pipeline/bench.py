@@ -102,9 +102,8 @@ def main(argv: list[str] | None = None) -> None:
 
     info = environment_info()
     print(f"machine: {info['platform']}, {os.cpu_count()} cores, Python {info['python']}")
-    print(
-        f"trials: {len(trial_walls)} ({args.trials} per condition x planner), wall {time.perf_counter() - started:.1f} s"
-    )
+    wall = time.perf_counter() - started
+    print(f"trials: {len(trial_walls)} ({args.trials} per condition x planner), wall {wall:.1f} s")
     print("NLP build time per planner and GP buffer size:")
     for built in trial_module.built_planners():
         spec = built.spec
