@@ -1,9 +1,13 @@
 """Analyse a sweep: ``python -m analysis DIR [--out DIR/report] [options]`` (S10).
 
-Reads every ``record.json`` under DIR, checks them against ``DIR/manifest.json``, and writes into
-the report directory: trials.csv, table2.{md,tex,csv}, wilcoxon.csv, claims.csv,
-audit_collisions.csv, audit_summary.csv, audit_disagreements.csv, provenance.csv, the figures
-(fig6_itr, fig_itr_distribution, fig4_snapshot; PNG and PDF) and REPORT.md.
+Reads every ``record.json`` under DIR (or, if DIR is a compact copy made by
+``python -m analysis.compact``, its compact records: docs/records.md), checks them against
+``DIR/manifest.json``, and writes into the report directory: trials.csv, table2.{md,tex,csv},
+wilcoxon.csv, claims.csv, audit_collisions.csv, audit_summary.csv, audit_disagreements.csv,
+provenance.csv, the figures (fig6_itr, fig_itr_distribution, fig4_snapshot; PNG and PDF) and
+REPORT.md. All of them are functions of the records alone (files are named relative to DIR), so a
+report can be rebuilt and compared (``python -m analysis.check_report``); the provenance of the
+analysis run itself (command, time, machine, versions) goes to analysis_run.json.
 
 Exit status:
 
@@ -44,7 +48,14 @@ from analysis.figures import (
     save_figure,
 )
 from analysis.records import GridKey
-from analysis.report import ReportInputs, provenance_frame, render_report, write_report
+from analysis.report import (
+    ReportInputs,
+    analysis_run,
+    provenance_frame,
+    render_report,
+    write_analysis_run,
+    write_report,
+)
 from analysis.stats import SENSITIVITY_ZERO_METHODS, ZERO_METHOD, per_condition_tests, pooled_tests
 from analysis.tables import layout_from, table2_frame, table2_markdown, write_table2
 
@@ -109,6 +120,33 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def option_arguments(args: argparse.Namespace) -> list[str]:
+    """The options of a parsed command line, without the directories, as arguments again.
+
+    Parameters
+    ----------
+    args
+        Output of :func:`build_parser` ``.parse_args``.
+
+    Returns
+    -------
+    list of str
+        Arguments that, after ``DIR --out OUT``, rebuild the same report (defaults left out).
+    """
+    out: list[str] = []
+    if args.allow_mixed:
+        out.append("--allow-mixed")
+    if args.skip_unreadable:
+        out.append("--skip-unreadable")
+    if args.fig4 is not None:
+        out += ["--fig4", ",".join(str(part) for part in args.fig4 if part is not None)]
+    if args.fig4_casi != build_parser().get_default("fig4_casi"):
+        out += ["--fig4-casi", args.fig4_casi]
+    if args.omega_max is not None:
+        out += ["--omega-max", repr(args.omega_max)]
+    return out
+
+
 def tests_frame(
     trials: pd.DataFrame, planners: Sequence[str], conditions: Sequence[tuple[str, str]]
 ) -> pd.DataFrame:
@@ -167,7 +205,7 @@ def run(args: argparse.Namespace, command: str) -> int:
     write_table2(table, layout, note, out_dir)
     tests = tests_frame(trials, layout.planners, layout.conditions)
     tests.to_csv(out_dir / "wilcoxon.csv", index=False)
-    audit = audit_records(collection.ok_records, args.omega_max)
+    audit = audit_records(collection.ok_records, args.omega_max, root)
     write_audit(audit, out_dir)
     unsafe_judged: dict[str, int] = {}
     for event in audit.events:
@@ -215,8 +253,10 @@ def run(args: argparse.Namespace, command: str) -> int:
         out_dir=out_dir,
         command=command,
         allow_mixed=args.allow_mixed,
+        arguments=tuple(option_arguments(args)),
     )
     report = write_report(render_report(inputs), out_dir)
+    write_analysis_run(analysis_run(inputs), out_dir)
     print(f"{note}\nwrote {report} and its tables and figures in {out_dir}")
     for problem in collection.problems:
         print(f"warning: unreadable record {problem.path}: {problem.message}", file=sys.stderr)

@@ -1,5 +1,9 @@
 """Safety audit: recompute each collision from ``trajectory.npz``, check the trial's counts (S8).
 
+The sub-steps come from each trial's ``trajectory.npz``, or, for a compact directory
+(docs/records.md), from the sub-steps it kept within :data:`analysis.records.CONTACT_MARGIN`;
+both give the same events with the same numbers.
+
 A collision is a sub-step (indices 1..S of a step) with ``||pR - pH|| < d_coll``; a 1-s step with
 at least one is one collision transition. Its impact potential is
 ``Omega = (e + 1) ||vR - vH|| / (1/mR + 1/mH)`` (S5) at each colliding sub-step; the collision is
@@ -22,7 +26,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -33,38 +37,36 @@ import pandas as pd
 from analysis.collect import InputError, gather
 from analysis.records import (
     GridKey,
+    NearContacts,
     RecordError,
-    Trajectory,
     TrialRecord,
-    config_value,
-    load_trajectory,
+    load_contacts,
+    relative_path,
+)
+from analysis.safety import (
+    COLLISION_DISTANCE,
+    CONFIG_PATHS,
+    DEFAULTS,
+    HUMAN_MASS,
+    REFERENCE_THRESHOLDS,
+    RESTITUTION,
+    ROBOT_MASS,
+    SafetyParameters,
+    safety_parameters,
 )
 from analysis.tables import order_envs, order_humans, order_planners
 
-COLLISION_DISTANCE = 0.05
-"""S8: collision when the human-robot distance is below this (m)."""
-RESTITUTION = 1.0
-"""S5: coefficient of restitution e."""
-ROBOT_MASS = 1.0
-"""S5: robot mass mR (kg)."""
-HUMAN_MASS = 0.5
-"""S5: human mass mH (kg)."""
-REFERENCE_THRESHOLDS = (0.6, 0.3)
-"""S1.4: the Omega_max values of the study; every planner's collisions are counted at both."""
-
-CONFIG_PATHS: Mapping[str, tuple[str, ...]] = {
-    "collision_distance": ("safety.collision_distance",),
-    "restitution": ("safety.restitution", "safety.e"),
-    "robot_mass": ("safety.robot_mass", "robot.mass"),
-    "human_mass": ("safety.human_mass", "human.mass"),
-}
-"""Where in a record's config each safety parameter is looked up (first hit wins)."""
-DEFAULTS: Mapping[str, float] = {
-    "collision_distance": COLLISION_DISTANCE,
-    "restitution": RESTITUTION,
-    "robot_mass": ROBOT_MASS,
-    "human_mass": HUMAN_MASS,
-}
+__all__ = [
+    "COLLISION_DISTANCE",
+    "CONFIG_PATHS",
+    "DEFAULTS",
+    "HUMAN_MASS",
+    "REFERENCE_THRESHOLDS",
+    "RESTITUTION",
+    "ROBOT_MASS",
+    "SafetyParameters",
+    "safety_parameters",
+]
 
 IMPACT_RTOL = 1e-6
 """Relative tolerance when comparing a recomputed float with the recorded one."""
@@ -76,47 +78,8 @@ EXIT_DISAGREEMENT = 1
 EXIT_INPUT = 2
 
 
-@dataclass(frozen=True)
-class SafetyParameters:
-    """The S5/S8 constants used to judge one record, and where each came from."""
-
-    collision_distance: float
-    restitution: float
-    robot_mass: float
-    human_mass: float
-    sources: Mapping[str, str]
-
-    def impact_potential(self, relative_speed: np.ndarray) -> np.ndarray:
-        """``Omega = (e + 1) ||vR - vH|| / (1/mR + 1/mH)`` (S5) of relative speeds."""
-        reduced = 1.0 / self.robot_mass + 1.0 / self.human_mass
-        return (self.restitution + 1.0) * np.asarray(relative_speed, dtype=float) / reduced
-
-
-def safety_parameters(config: Mapping[str, Any]) -> SafetyParameters:
-    """Safety constants from a record's config, falling back to S5 / S8.
-
-    Parameters
-    ----------
-    config
-        The record's resolved config.
-
-    Returns
-    -------
-    SafetyParameters
-        Values and, per value, the config path or ``"default (S5/S8)"``.
-    """
-    values: dict[str, float] = {}
-    sources: dict[str, str] = {}
-    for name, paths in CONFIG_PATHS.items():
-        values[name] = DEFAULTS[name]
-        sources[name] = "default (S5/S8)"
-        for dotted in paths:
-            found = config_value(config, dotted)
-            if isinstance(found, int | float) and not isinstance(found, bool):
-                values[name] = float(found)
-                sources[name] = f"config.{dotted}"
-                break
-    return SafetyParameters(**values, sources=sources)
+class ContactMarginError(ValueError):
+    """The stored sub-steps of a compact record cannot show a collision at this distance."""
 
 
 @dataclass(frozen=True)
@@ -151,19 +114,20 @@ class Disagreement:
 
 def recompute_collisions(
     key: GridKey,
-    trajectory: Trajectory,
+    contacts: NearContacts,
     params: SafetyParameters,
     threshold: float,
     threshold_judged: float,
 ) -> list[CollisionEvent]:
-    """All collision transitions of a trajectory (S8).
+    """All collision transitions of a trial (S8).
 
     Parameters
     ----------
     key
         The trial key (carried into the events).
-    trajectory
-        Sub-step trajectory; sub-steps 1..S of each step are judged.
+    contacts
+        The judged sub-steps (1..S) of each step that came closer than ``contacts.margin``;
+        ``params.collision_distance`` must be below that margin.
     params
         Collision distance and impact-potential constants.
     threshold
@@ -175,29 +139,36 @@ def recompute_collisions(
     -------
     list of CollisionEvent
         One per step with at least one colliding sub-step, in step order.
+
+    Raises
+    ------
+    ContactMarginError
+        If the collision distance is not below the margin of ``contacts`` (a collision could
+        hide among the sub-steps that were not kept).
     """
-    sub = slice(1, None)
-    gap = trajectory.robot_position[:, sub] - trajectory.human_position[:, sub]
-    distance = np.linalg.norm(gap, axis=-1)
-    relative_speed = np.linalg.norm(
-        trajectory.robot_velocity[:, sub] - trajectory.human_velocity[:, sub], axis=-1
-    )
+    if not params.collision_distance < contacts.margin:
+        raise ContactMarginError(
+            f"collision distance {params.collision_distance:g} m is not below the margin "
+            f"{contacts.margin:g} m of the stored sub-steps"
+        )
+    distance = np.linalg.norm(contacts.robot_position - contacts.human_position, axis=-1)
+    relative_speed = np.linalg.norm(contacts.robot_velocity - contacts.human_velocity, axis=-1)
     colliding = distance < params.collision_distance
     events = []
-    for step in np.flatnonzero(colliding.any(axis=1)):
-        hits = np.flatnonzero(colliding[step])
-        omega = params.impact_potential(relative_speed[step, hits])
+    for step in np.unique(contacts.step[colliding]):
+        hits = np.flatnonzero(colliding & (contacts.step == step))  # in sub-step order
+        omega = params.impact_potential(relative_speed[hits])
         max_omega = float(np.max(omega))
-        first = int(hits[0]) + 1  # index into the (S + 1) sub-step axis
+        first = int(contacts.substep[hits[0]])  # index into the (S + 1) sub-step axis
         events.append(
             CollisionEvent(
                 key=key,
                 step=int(step),
                 n_substeps=int(hits.size),
                 first_substep=first,
-                first_time=float(trajectory.time[first]),
-                min_distance=float(np.min(distance[step, hits])),
-                max_relative_speed=float(np.max(relative_speed[step, hits])),
+                first_time=float(contacts.time[first]),
+                min_distance=float(np.min(distance[hits])),
+                max_relative_speed=float(np.max(relative_speed[hits])),
                 max_impact_potential=max_omega,
                 threshold=float(threshold),
                 safe=bool(max_omega <= threshold),
@@ -213,9 +184,9 @@ def _close(a: float, b: float, atol: float = IMPACT_ATOL) -> bool:
 
 
 def compare_with_record(
-    record: TrialRecord, events: Sequence[CollisionEvent], n_steps: int
+    record: TrialRecord, events: Sequence[CollisionEvent], contacts: NearContacts
 ) -> list[Disagreement]:
-    """Compare recomputed collisions with the record's per-step fields and summary counts.
+    """Compare recomputed collisions with the record's per-step fields and summary.
 
     Parameters
     ----------
@@ -223,8 +194,8 @@ def compare_with_record(
         An ok record.
     events
         Output of :func:`recompute_collisions` for its trajectory.
-    n_steps
-        Number of steps in the trajectory.
+    contacts
+        The trajectory's near contacts (number of steps and per-step minimum distance).
 
     Returns
     -------
@@ -238,6 +209,7 @@ def compare_with_record(
             Disagreement(record.key, record.path, step, name, str(recorded), str(recomputed))
         )
 
+    n_steps = contacts.n_steps
     if n_steps != len(record.steps):
         add(None, "number of steps (trajectory.npz vs record steps)", len(record.steps), n_steps)
     by_step = {e.step: e for e in events}
@@ -275,6 +247,10 @@ def compare_with_record(
         ):
             if got != want:
                 add(None, name, got, want)
+        distances = contacts.step_min_distance
+        min_distance = float(np.min(distances)) if distances.size else float("nan")
+        if not _close(summary.min_distance, min_distance):
+            add(None, "summary.min_distance", f"{summary.min_distance:.9g}", f"{min_distance:.9g}")
         steps_with = [s for s in record.steps if s.collision is not None]
         steps_unsafe = sum(
             1 for s in steps_with if s.collision is not None and not s.collision.safe
@@ -304,7 +280,7 @@ class RecordAudit:
 
 
 def audit_record(
-    record: TrialRecord, trajectory: Trajectory, omega_max: float | None = None
+    record: TrialRecord, contacts: NearContacts, omega_max: float | None = None
 ) -> RecordAudit:
     """Recompute and check the collisions of one ok record.
 
@@ -312,8 +288,8 @@ def audit_record(
     ----------
     record
         An ok record.
-    trajectory
-        Its trajectory.
+    contacts
+        Its near contacts (:func:`analysis.records.load_contacts`).
     omega_max
         Threshold of the listing; None for the record's ``omega_max_judged``.
 
@@ -326,13 +302,13 @@ def audit_record(
     params = safety_parameters(record.config)
     judged = record.omega_max_judged if record.omega_max_judged is not None else float("nan")
     threshold = judged if omega_max is None else omega_max
-    events = recompute_collisions(record.key, trajectory, params, threshold, judged)
-    disagreements = compare_with_record(record, events, trajectory.n_steps)
+    events = recompute_collisions(record.key, contacts, params, threshold, judged)
+    disagreements = compare_with_record(record, events, contacts)
     if not np.isfinite(judged):
         disagreements.insert(
             0, Disagreement(record.key, record.path, None, "omega_max_judged", "null", "a number")
         )
-    return RecordAudit(record, params, tuple(events), tuple(disagreements), trajectory.n_steps)
+    return RecordAudit(record, params, tuple(events), tuple(disagreements), contacts.n_steps)
 
 
 @dataclass(frozen=True)
@@ -342,6 +318,8 @@ class AuditResult:
     audits: tuple[RecordAudit, ...]
     unreadable: tuple[Disagreement, ...]
     omega_max: float | None
+    root: Path | None = None
+    """The sweep directory; outputs name files relative to it."""
 
     @property
     def events(self) -> list[CollisionEvent]:
@@ -359,8 +337,10 @@ class AuditResult:
         return sum(1 for e in self.events if not e.safe)
 
 
-def audit_records(records: Sequence[TrialRecord], omega_max: float | None = None) -> AuditResult:
-    """Audit every ok record (I/O: reads each ``trajectory.npz``).
+def audit_records(
+    records: Sequence[TrialRecord], omega_max: float | None = None, root: Path | None = None
+) -> AuditResult:
+    """Audit every ok record (I/O: reads each ``trajectory.npz`` of a raw directory).
 
     Parameters
     ----------
@@ -368,11 +348,14 @@ def audit_records(records: Sequence[TrialRecord], omega_max: float | None = None
         Records (failed ones are skipped: they have no trajectory to judge).
     omega_max
         Listing threshold; None for each record's own.
+    root
+        The sweep directory, to name files relative to it in the outputs.
 
     Returns
     -------
     AuditResult
-        Per-record audits; a missing or malformed trajectory is a disagreement.
+        Per-record audits; a missing or malformed trajectory, or a compact record whose stored
+        sub-steps cannot show a collision at its collision distance, is a disagreement.
     """
     audits = []
     unreadable = []
@@ -380,14 +363,17 @@ def audit_records(records: Sequence[TrialRecord], omega_max: float | None = None
         if not record.ok:
             continue
         try:
-            trajectory = load_trajectory(record.trajectory_path)
+            contacts = load_contacts(record)
+            audits.append(audit_record(record, contacts, omega_max))
         except RecordError as exc:
             unreadable.append(
                 Disagreement(record.key, exc.path, None, "trajectory.npz", exc.detail, "")
             )
-            continue
-        audits.append(audit_record(record, trajectory, omega_max))
-    return AuditResult(tuple(audits), tuple(unreadable), omega_max)
+        except ContactMarginError as exc:
+            unreadable.append(
+                Disagreement(record.key, record.path, None, "stored sub-steps", str(exc), "")
+            )
+    return AuditResult(tuple(audits), tuple(unreadable), omega_max, root)
 
 
 EVENT_COLUMNS = (
@@ -456,7 +442,7 @@ def disagreements_frame(result: AuditResult) -> pd.DataFrame:
             "field": d.field,
             "recorded": d.recorded,
             "recomputed": d.recomputed,
-            "path": str(d.path),
+            "path": _name(d.path, result.root),
         }
         for d in result.disagreements
     ]
@@ -586,10 +572,16 @@ def write_audit(result: AuditResult, out_dir: Path) -> dict[str, Path]:
     return paths
 
 
-def format_disagreement(d: Disagreement) -> str:
-    """One line naming the file, the step and the field."""
+def _name(path: Path, root: Path | None) -> str:
+    return path.as_posix() if root is None else relative_path(path, root)
+
+
+def format_disagreement(d: Disagreement, root: Path | None = None) -> str:
+    """One line naming the file (relative to ``root`` if given), the step and the field."""
     where = "" if d.step is None else f" step {d.step}"
-    return f"{d.path}:{where} {d.field}: recorded {d.recorded}, recomputed {d.recomputed}"
+    return (
+        f"{_name(d.path, root)}:{where} {d.field}: recorded {d.recorded}, recomputed {d.recomputed}"
+    )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -622,7 +614,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
-    result = audit_records(collection.ok_records, args.omega_max)
+    result = audit_records(collection.ok_records, args.omega_max, collection.root)
     paths = write_audit(result, out_dir)
     total = summary_frame(result).iloc[-1]
     threshold = (

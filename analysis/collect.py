@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from analysis.compact import is_compact, load_compact_records
 from analysis.records import (
     RECORD_FILE,
     GridKey,
@@ -26,6 +27,7 @@ from analysis.records import (
     TrialRecord,
     load_manifest,
     load_records,
+    relative_path,
 )
 
 KEY_COLUMNS = ("env", "human", "planner", "trial")
@@ -379,7 +381,7 @@ def collect(loaded: LoadResult, manifest: Manifest | None) -> Collection:
     )
 
 
-def _row(record: TrialRecord, n_files: int) -> dict[str, Any]:
+def _row(record: TrialRecord, n_files: int, root: Path) -> dict[str, Any]:
     summary = record.summary
     row: dict[str, Any] = {
         "env": record.key.env,
@@ -393,7 +395,7 @@ def _row(record: TrialRecord, n_files: int) -> dict[str, Any]:
         "config_hash": record.config_hash,
         "error": None if record.error is None else f"{record.error.type}: {record.error.message}",
         "n_record_files": n_files,
-        "record_path": str(record.path),
+        "record_path": relative_path(record.path, root),
         "wall_time_s": record.provenance.wall_time_s,
     }
     if summary is not None:
@@ -425,10 +427,11 @@ def trials_frame(collection: Collection) -> pd.DataFrame:
     -------
     pandas.DataFrame
         Columns :data:`TRIAL_COLUMNS`, sorted by key; metric columns are NaN for failed and
-        missing trials. ``n_record_files`` > 1 marks a key with duplicate records.
+        missing trials. ``n_record_files`` > 1 marks a key with duplicate records;
+        ``record_path`` is relative to the sweep directory.
     """
     n_files = {d.key: 1 + len(d.set_aside) for d in collection.duplicates}
-    rows = [_row(r, n_files.get(k, 1)) for k, r in collection.records.items()]
+    rows = [_row(r, n_files.get(k, 1), collection.root) for k, r in collection.records.items()]
     for key in collection.missing:
         rows.append(
             {
@@ -561,13 +564,15 @@ def gather(root: Path, exclude: Sequence[Path] = (), allow_unreadable: bool = Fa
     Returns
     -------
     Collection
-        The checked records.
+        The checked records. A compact directory (docs/records.md) is detected and read
+        transparently.
 
     Raises
     ------
     InputError
         If ``root`` is not a directory, holds no record (empty or foreign directory), the
-        manifest is malformed, or (unless ``allow_unreadable``) some record cannot be read.
+        manifest or the compact files are malformed, or (unless ``allow_unreadable``) some record
+        cannot be read.
     """
     if not root.is_dir():
         raise InputError(f"{root} is not a directory")
@@ -575,7 +580,13 @@ def gather(root: Path, exclude: Sequence[Path] = (), allow_unreadable: bool = Fa
         manifest = load_manifest(root)
     except RecordError as exc:
         raise InputError(f"malformed manifest: {exc}") from None
-    loaded = load_records(root, exclude)
+    if is_compact(root):
+        try:
+            loaded = load_compact_records(root)
+        except RecordError as exc:
+            raise InputError(f"malformed compact records: {exc}") from None
+    else:
+        loaded = load_records(root, exclude)
     if loaded.problems and not allow_unreadable:
         details = "\n".join(f"  {p.path}: {p.message}" for p in loaded.problems)
         raise InputError(

@@ -33,6 +33,12 @@ HORIZON = 4
 
 TRAJECTORY_ARRAYS = ("human_position", "human_velocity", "robot_position", "robot_velocity")
 
+CONTACT_MARGIN = 0.1
+"""Sub-steps closer than this (m) are kept by the compact form (docs/records.md).
+
+Twice the S8 collision distance (0.05 m): the audit can judge every collision from the kept
+sub-steps as long as the record's collision distance is below this margin."""
+
 
 class RecordError(ValueError):
     """A record or manifest that cannot be read; the message names the file and the key."""
@@ -108,11 +114,15 @@ class Ellipsoid:
 
 @dataclass(frozen=True)
 class Plan:
-    """The executed plan of one step (S6): arrays of shape (T, 2) with T = 4."""
+    """The executed plan of one step (S6): arrays of shape (T, 2) with T = 4.
+
+    ``robot_velocity`` and ``control`` are None in a compact record (docs/records.md), which keeps
+    only the plan positions that Fig. 4 draws.
+    """
 
     robot_position: np.ndarray
-    robot_velocity: np.ndarray
-    control: np.ndarray
+    robot_velocity: np.ndarray | None
+    control: np.ndarray | None
 
 
 @dataclass(frozen=True)
@@ -168,8 +178,39 @@ class Summary:
 
 
 @dataclass(frozen=True)
+class NearContacts:
+    """The sub-steps of a trial where the robot came closer to the human than ``margin`` (S8).
+
+    Everything the safety audit needs, from a full :class:`Trajectory` (``margin = inf``: every
+    judged sub-step) or from a compact record (``margin =`` :data:`CONTACT_MARGIN`). Sample
+    arrays have one row per kept sub-step, in (step, sub-step) order: ``step`` (m,) int,
+    ``substep`` (m,) int in 1..S, ``human_position``, ``human_velocity``, ``robot_position``,
+    ``robot_velocity`` (m, 2). ``step_min_distance`` (n_steps,) is the exact minimum distance
+    over sub-steps 1..S of each step (kept or not); ``time`` (S + 1,) the time within a step.
+    """
+
+    margin: float
+    n_steps: int
+    time: np.ndarray
+    step_min_distance: np.ndarray
+    step: np.ndarray
+    substep: np.ndarray
+    human_position: np.ndarray
+    human_velocity: np.ndarray
+    robot_position: np.ndarray
+    robot_velocity: np.ndarray
+
+
+@dataclass(frozen=True)
 class TrialRecord:
-    """One trial record (``record.json``) with its location on disk."""
+    """One trial record (``record.json``) with its location on disk.
+
+    A record read from the compact form (docs/records.md) has ``path`` = where its
+    ``record.json`` lay in the raw directory, re-rooted at the compact directory (so outputs name
+    it the same way), ``stored_in`` = the compact file that holds it, and ``contacts`` (or
+    ``trajectory_problem``, the reason the raw ``trajectory.npz`` could not be read) in place of a
+    ``trajectory.npz``.
+    """
 
     path: Path
     schema_version: int
@@ -184,6 +225,9 @@ class TrialRecord:
     steps: tuple[StepRecord, ...]
     summary: Summary | None
     error: TrialError | None
+    contacts: NearContacts | None = None
+    trajectory_problem: str | None = None
+    stored_in: Path | None = None
 
     @property
     def trajectory_path(self) -> Path:
@@ -386,15 +430,22 @@ def _parse_step(item: Any, path: Path, index: int) -> StepRecord:
         plan_reader = step.child("plan")
         plan = Plan(
             robot_position=plan_reader.array("robot_position", (HORIZON, 2)),
-            robot_velocity=plan_reader.array("robot_velocity", (HORIZON, 2)),
-            control=plan_reader.array("control", (HORIZON, 2)),
+            robot_velocity=(
+                plan_reader.array("robot_velocity", (HORIZON, 2))
+                if plan_reader.has("robot_velocity")
+                else None
+            ),
+            control=(
+                plan_reader.array("control", (HORIZON, 2)) if plan_reader.has("control") else None
+            ),
         )
     position_ellipsoids: tuple[Ellipsoid, ...] = ()
     velocity_ellipsoids: tuple[Ellipsoid, ...] = ()
     if step.has("ellipsoids"):
         ell = step.child("ellipsoids")
         position_ellipsoids = _parse_ellipsoids(ell, "position")
-        velocity_ellipsoids = _parse_ellipsoids(ell, "velocity")
+        if ell.has("velocity"):  # a compact record does not keep them (docs/records.md)
+            velocity_ellipsoids = _parse_ellipsoids(ell, "velocity")
     collision: RecordedCollision | None = None
     if step.raw("collision") is not None:
         coll = step.child("collision")
@@ -589,6 +640,73 @@ def parse_trajectory(arrays: Mapping[str, np.ndarray], path: Path) -> Trajectory
     return Trajectory(**out)
 
 
+def near_contacts(trajectory: Trajectory, margin: float = math.inf) -> NearContacts:
+    """The judged sub-steps (1..S, S8) of a trajectory closer than ``margin``.
+
+    Parameters
+    ----------
+    trajectory
+        The full sub-step trajectory.
+    margin
+        Keep sub-steps with ``||pR - pH|| < margin``; the default ``inf`` keeps them all.
+
+    Returns
+    -------
+    NearContacts
+        The kept sub-steps in (step, sub-step) order and each step's minimum distance.
+    """
+    judged = slice(1, None)
+    distance = np.linalg.norm(
+        trajectory.robot_position[:, judged] - trajectory.human_position[:, judged], axis=-1
+    )
+    step, offset = np.nonzero(distance < margin)  # row-major: (step, sub-step) order
+    substep = offset + 1  # index into the (S + 1) sub-step axis
+    if distance.shape[1]:
+        step_min = distance.min(axis=1)
+    else:
+        step_min = np.full(distance.shape[0], math.nan)
+    return NearContacts(
+        margin=float(margin),
+        n_steps=trajectory.n_steps,
+        time=trajectory.time,
+        step_min_distance=step_min,
+        step=step.astype(np.int64),
+        substep=substep.astype(np.int64),
+        human_position=trajectory.human_position[step, substep],
+        human_velocity=trajectory.human_velocity[step, substep],
+        robot_position=trajectory.robot_position[step, substep],
+        robot_velocity=trajectory.robot_velocity[step, substep],
+    )
+
+
+def relative_path(path: Path, root: Path) -> str:
+    """``path`` relative to ``root`` in POSIX form, or as it is if it lies outside ``root``.
+
+    Outputs name record files this way, so that they do not depend on where the sweep directory
+    lies, and a compact copy (docs/records.md) names them as the raw directory did.
+
+    Parameters
+    ----------
+    path
+        A file path.
+    root
+        The sweep directory.
+
+    Returns
+    -------
+    str
+        The relative path.
+    """
+    try:
+        return path.relative_to(root).as_posix()
+    except ValueError:
+        pass
+    try:
+        return path.resolve().relative_to(root.resolve()).as_posix()
+    except ValueError:
+        return path.as_posix()
+
+
 # --------------------------------------------------------------------------------------------
 # I/O
 
@@ -651,6 +769,35 @@ def load_trajectory(path: Path) -> Trajectory:
     except (OSError, ValueError) as exc:
         raise RecordError(path, f"cannot be read as .npz ({exc})") from None
     return parse_trajectory(arrays, path)
+
+
+def load_contacts(record: TrialRecord, margin: float = math.inf) -> NearContacts:
+    """The near contacts of an ok record: stored (compact form) or from its ``trajectory.npz``.
+
+    Parameters
+    ----------
+    record
+        An ok record.
+    margin
+        Margin applied to a full trajectory (a compact record has its own,
+        :data:`CONTACT_MARGIN`).
+
+    Returns
+    -------
+    NearContacts
+        The sub-steps the audit judges.
+
+    Raises
+    ------
+    RecordError
+        If the trajectory is missing or malformed (for a compact record: was so in the raw
+        directory, with the same message).
+    """
+    if record.contacts is not None:
+        return record.contacts
+    if record.stored_in is not None:
+        raise RecordError(record.trajectory_path, record.trajectory_problem or "is missing")
+    return near_contacts(load_trajectory(record.trajectory_path), margin)
 
 
 def load_manifest(root: Path) -> Manifest | None:

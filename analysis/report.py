@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import platform
 import subprocess
 from collections import Counter
@@ -10,6 +11,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from importlib import metadata
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
@@ -17,7 +19,9 @@ import pandas as pd
 from analysis.audit import AuditResult, format_disagreement, summary_frame
 from analysis.claims import ClaimCheck, claims_markdown
 from analysis.collect import Collection
+from analysis.compact import is_compact
 from analysis.figures import Snapshot
+from analysis.records import relative_path
 from analysis.stats import (
     ALTERNATIVE,
     CORRECTION,
@@ -27,6 +31,8 @@ from analysis.stats import (
 )
 from analysis.tables import TABLE_METRICS, human_label, planner_label
 
+RUN_FILE = "analysis_run.json"
+"""Provenance of the analysis run itself; the one output that is not a function of the records."""
 MAX_LISTED = 40
 """Longest list of keys written into REPORT.md; the CSVs have all of them."""
 ANALYSIS_PACKAGES = ("numpy", "scipy", "pandas", "matplotlib")
@@ -49,6 +55,8 @@ class ReportInputs:
     out_dir: Path
     command: str
     allow_mixed: bool
+    arguments: tuple[str, ...] = ()
+    """The analysis options without the directories (recorded in ``analysis_run.json``)."""
 
 
 def _bullets(items: Sequence[str], limit: int = MAX_LISTED) -> list[str]:
@@ -81,6 +89,11 @@ def _relative(path: Path, base: Path) -> str:
         return path.as_posix()
 
 
+def _name(path: Path, inputs: ReportInputs) -> str:
+    """A record file named relative to the sweep directory (the report is location-free)."""
+    return relative_path(path, inputs.collection.root)
+
+
 def completeness_section(inputs: ReportInputs) -> list[str]:
     """Grid completeness: counts and every missing / failed / duplicate / odd trial by key."""
     c = inputs.collection
@@ -88,13 +101,13 @@ def completeness_section(inputs: ReportInputs) -> list[str]:
     lines = ["## Grid completeness", "", f"**{comp.sentence()}**", ""]
     if c.manifest is None:
         lines += [
-            f"No `manifest.json` in `{c.root}`: the expected grid is unknown; the trials "
+            "No `manifest.json` in the sweep directory: the expected grid is unknown; the trials "
             "found are analysed as they are.",
             "",
         ]
     else:
         lines += [
-            f"Manifest: `{c.manifest.path}` (experiment `{c.manifest.experiment}`, "
+            f"Manifest: `{_name(c.manifest.path, inputs)}` (experiment `{c.manifest.experiment}`, "
             f"{len(c.manifest.trials)} trials, git commit `{c.manifest.git_commit}`).",
             "",
         ]
@@ -104,7 +117,7 @@ def completeness_section(inputs: ReportInputs) -> list[str]:
     if failed:
         items = [
             f"{r.key}: {r.error.type if r.error else ''}: {r.error.message if r.error else ''} "
-            f"(`{r.path}`)"
+            f"(`{_name(r.path, inputs)}`)"
             for r in failed
         ]
         lines += [
@@ -114,7 +127,8 @@ def completeness_section(inputs: ReportInputs) -> list[str]:
         ]
     if c.duplicates:
         items = [
-            f"{d.key}: analysed `{d.used}`; set aside " + ", ".join(f"`{p}`" for p in d.set_aside)
+            f"{d.key}: analysed `{_name(d.used, inputs)}`; set aside "
+            + ", ".join(f"`{_name(p, inputs)}`" for p in d.set_aside)
             for d in c.duplicates
         ]
         lines += [f"Duplicate records ({len(c.duplicates)} keys):", *_bullets(items), ""]
@@ -127,11 +141,11 @@ def completeness_section(inputs: ReportInputs) -> list[str]:
     if c.problems:
         lines += [
             f"Unreadable record files ({len(c.problems)}), not analysed:",
-            *_bullets([f"`{p.path}`: {p.message}" for p in c.problems]),
+            *_bullets([f"`{_name(p.path, inputs)}`: {p.message}" for p in c.problems]),
             "",
         ]
     if c.path_mismatches:
-        items = [f"`{m.path}` declares {m.key}" for m in c.path_mismatches]
+        items = [f"`{_name(m.path, inputs)}` declares {m.key}" for m in c.path_mismatches]
         lines += [
             "Records outside the expected layout `DIR/<env>/<human>/<planner>/trial_<kk>/`:",
             *_bullets(items),
@@ -264,7 +278,7 @@ def audit_section(inputs: ReportInputs) -> list[str]:
             f"**ERROR: {len(disagreements)} disagreement(s) between the recomputation and "
             "what the trials wrote:**",
             "",
-            *_bullets([format_disagreement(d) for d in disagreements]),
+            *_bullets([format_disagreement(d, inputs.collection.root) for d in disagreements]),
             "",
         ]
     else:
@@ -302,7 +316,7 @@ def _analysis_commit() -> str:
 
 
 def provenance_section(inputs: ReportInputs) -> list[str]:
-    """Git commits, packages, machines and times of the records, and of this analysis."""
+    """Git commits, packages, machines and times of the records (not of this analysis run)."""
     records = list(inputs.collection.records.values())
     lines = ["## Provenance", ""]
     commits = Counter(str(r.provenance.git_commit) for r in records)
@@ -348,16 +362,65 @@ def provenance_section(inputs: ReportInputs) -> list[str]:
         )
     hashes = Counter(r.config_hash for r in records)
     lines.append(f"Config hashes: {len(hashes)} distinct over {len(records)} records.")
-    analysis_versions = ", ".join(f"{p} {_version(p)}" for p in ANALYSIS_PACKAGES)
     lines += [
         "",
-        f"This analysis: git commit `{_analysis_commit()}`, Python {platform.python_version()}, "
-        f"{analysis_versions}, on {platform.node()}; "
-        f"generated {datetime.now(UTC).isoformat(timespec='seconds')} "
-        f"by `{inputs.command}`.",
+        "This report is a function of the records only; the run that wrote it (command, time, "
+        f"machine, package versions, git commit of the analysis) is in [{RUN_FILE}]({RUN_FILE}).",
         "",
     ]
     return lines
+
+
+def analysis_run(inputs: ReportInputs) -> dict[str, Any]:
+    """Provenance of this analysis run (``analysis_run.json``; not part of the reproducible report).
+
+    Parameters
+    ----------
+    inputs
+        Everything computed by the analysis.
+
+    Returns
+    -------
+    dict
+        ``command``, ``arguments`` (the options, without the directories, that rebuild this
+        report: :mod:`analysis.check_report` uses them), ``records`` (the directory as given and
+        its form, ``raw`` or ``compact``), ``generated_at`` (ISO 8601 UTC), ``git_commit`` of the
+        analysis code, ``python``, ``hostname``, ``packages``.
+    """
+    return {
+        "command": inputs.command,
+        "arguments": list(inputs.arguments),
+        "records": {
+            "directory": inputs.collection.root.as_posix(),
+            "form": "compact" if is_compact(inputs.collection.root) else "raw",
+        },
+        "generated_at": datetime.now(UTC).isoformat(timespec="seconds"),
+        "git_commit": _analysis_commit(),
+        "python": platform.python_version(),
+        "hostname": platform.node(),
+        "packages": {p: _version(p) for p in ANALYSIS_PACKAGES},
+    }
+
+
+def write_analysis_run(run: dict[str, Any], out_dir: Path) -> Path:
+    """Write ``analysis_run.json``.
+
+    Parameters
+    ----------
+    run
+        Output of :func:`analysis_run`.
+    out_dir
+        Report directory.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / RUN_FILE
+    path.write_text(json.dumps(run, indent=1, sort_keys=True) + "\n", encoding="utf-8")
+    return path
 
 
 def _version(package: str) -> str:
@@ -382,7 +445,7 @@ def mixed_section(inputs: ReportInputs) -> list[str]:
     ]
     for finding in mixed:
         lines.append(f"- **{finding.kind}**: {finding.message}")
-        lines += [f"  - `{p}`" for p in finding.files[:10]]
+        lines += [f"  - `{_name(p, inputs)}`" for p in finding.files[:10]]
         if len(finding.files) > 10:
             lines.append(f"  - ... and {len(finding.files) - 10} more")
     lines.append("")
@@ -406,7 +469,7 @@ def render_report(inputs: ReportInputs) -> str:
     lines = [
         "# Reproduction report: Li et al., RSS 2021 (CA vs CASI)",
         "",
-        f"Records: `{inputs.collection.root}`. {note}",
+        f"Records: `{inputs.collection.root.name}/` (files are named relative to it). {note}",
         "",
     ]
     lines += mixed_section(inputs)
@@ -483,7 +546,7 @@ def provenance_frame(collection: Collection) -> pd.DataFrame:
             "git_dirty": r.provenance.git_dirty,
             "config_hash": r.config_hash,
             "hostname": r.provenance.hostname,
-            "record_path": str(r.path),
+            "record_path": relative_path(r.path, collection.root),
         }
         for k, r in sorted(collection.records.items())
     ]

@@ -148,7 +148,7 @@ def test_bad_input_named(tmp_path: Path, case: str, capsys: pytest.CaptureFixtur
         assert main([str(root), "--skip-unreadable"]) == 0
         report = (root / "report" / "REPORT.md").read_text()
         assert "Unreadable record files (1)" in report
-        assert str(named) in report
+        assert named.relative_to(root).as_posix() in report  # named relative to the sweep
 
 
 def test_mixed_provenance_fatal_unless_allowed(

@@ -1,0 +1,722 @@
+"""The compact form of a sweep directory: every record, the near-contact sub-steps, a few MB.
+
+A raw sweep directory (docs/design.md) holds per trial a ``record.json`` and a
+``trajectory.npz``; 1350 trials are over 100 MB. The compact copy keeps what the analysis and the
+audit read, exactly (floats as JSON, which round-trips float64), so that ``python -m analysis``
+and ``python -m analysis.audit`` give the same outputs on it as on the raw directory. Layout::
+
+    OUT/compact.json                       marker: format, version, contact margin, files, ...
+    OUT/manifest.json                      the sweep manifest, copied byte for byte
+    OUT/<env>/<human>/<planner>.jsonl.gz   line 1: the condition's header; then one trial a line
+
+Per trial it keeps the record as written (key, seed, status, error, config_hash, provenance, gp,
+omega_max_judged, summary, steps) except the per-step fields the analysis never reads
+(:data:`DROPPED_STEP_FIELDS`); the config is stored once per condition file (the top-level keys
+all its trials share) plus each trial's own keys, and verified on reading against a SHA-256 of
+the trial's full config. In place of ``trajectory.npz`` it keeps the judged sub-steps (1..S, S8)
+closer than :data:`analysis.records.CONTACT_MARGIN` (indices, positions and velocities in
+float64) and each step's exact minimum distance over its sub-steps 1..S: enough to recompute
+every collision, its impact potential (S5) and ``summary.min_distance`` exactly. The full format:
+docs/records.md.
+
+Usage::
+
+    python -m analysis.compact DIR OUT [--skip-unreadable] [--force] [--margin M]
+
+Exit status: 0 written; 2 unusable input (no records, unreadable records without
+``--skip-unreadable``, a collision distance not below the contact margin, OUT not empty).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import gzip
+import hashlib
+import io
+import json
+import shutil
+import sys
+import time
+from collections import defaultdict
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from analysis.records import (
+    CONTACT_MARGIN,
+    MANIFEST_FILE,
+    LoadResult,
+    NearContacts,
+    RecordError,
+    RecordProblem,
+    TrialRecord,
+    find_record_paths,
+    load_trajectory,
+    near_contacts,
+    parse_record,
+    relative_path,
+)
+from analysis.safety import safety_parameters
+
+FORMAT = "casi-compact-records"
+"""Value of ``format`` in the marker file and in every condition file's header."""
+FORMAT_VERSION = 1
+MARKER_FILE = "compact.json"
+"""The file whose presence makes a directory a compact one."""
+CONDITION_SUFFIX = ".jsonl.gz"
+
+DROPPED_STEP_FIELDS: tuple[tuple[str, ...], ...] = (
+    ("solver_plan",),
+    ("max_violation",),
+    ("ellipsoids", "velocity"),
+    ("plan", "robot_velocity"),
+    ("plan", "control"),
+)
+"""Per-step record fields the compact form leaves out: nothing in ``analysis`` reads them (the
+velocity ellipsoids, the plan's velocities and controls, the solver's raw answer); Fig. 4 draws
+the position ellipsoids and plan positions, which are kept."""
+
+CONTACT_ARRAYS = ("human_position", "human_velocity", "robot_position", "robot_velocity")
+GZIP_LEVEL = 9
+EXIT_OK = 0
+EXIT_INPUT = 2
+
+
+class CompactError(Exception):
+    """The directory cannot be compacted; the message names the directory or the record."""
+
+
+# --------------------------------------------------------------------------------------------
+# Encoding and decoding (pure)
+
+
+def _canonical(value: Any) -> str:
+    return json.dumps(value, sort_keys=True, separators=(",", ":"))
+
+
+def config_digest(config: Mapping[str, Any]) -> str:
+    """SHA-256 of the canonical JSON (sorted keys, no spaces) of a whole config.
+
+    Parameters
+    ----------
+    config
+        A record's resolved config.
+
+    Returns
+    -------
+    str
+        Hex digest. Unlike the record's ``config_hash`` (the pipeline's, without bookkeeping
+        keys) it covers every key, so that a reassembled config is checked to be the original.
+    """
+    return hashlib.sha256(_canonical(config).encode()).hexdigest()
+
+
+def common_config(configs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The top-level config entries that every config of a condition has, with equal values.
+
+    Parameters
+    ----------
+    configs
+        The configs of one condition's trials (at least one).
+
+    Returns
+    -------
+    dict
+        Key -> value, sorted by key.
+    """
+    first = configs[0]
+    return {
+        key: first[key]
+        for key in sorted(first)
+        if all(key in c and _canonical(c[key]) == _canonical(first[key]) for c in configs[1:])
+    }
+
+
+def trim_record(data: Mapping[str, Any]) -> dict[str, Any]:
+    """A copy of a decoded ``record.json`` without ``config`` and :data:`DROPPED_STEP_FIELDS`.
+
+    Parameters
+    ----------
+    data
+        The decoded record.
+
+    Returns
+    -------
+    dict
+        The kept part (a deep copy).
+    """
+    out = {key: copy.deepcopy(value) for key, value in data.items() if key != "config"}
+    for step in out.get("steps") or []:
+        if not isinstance(step, dict):
+            continue
+        for path in DROPPED_STEP_FIELDS:
+            node: Any = step
+            for part in path[:-1]:
+                node = node.get(part) if isinstance(node, dict) else None
+            if isinstance(node, dict):
+                node.pop(path[-1], None)
+    return out
+
+
+def encode_contacts(contacts: NearContacts, shared_time: np.ndarray | None) -> dict[str, Any]:
+    """The JSON object of a trial's near contacts (docs/records.md, ``contacts``).
+
+    Parameters
+    ----------
+    contacts
+        From :func:`analysis.records.near_contacts` with the margin :data:`CONTACT_MARGIN`.
+    shared_time
+        The condition header's ``time``; ``time`` is written only if it differs.
+
+    Returns
+    -------
+    dict
+        Plain JSON values (float64 as JSON numbers, exact).
+    """
+    out: dict[str, Any] = {
+        "margin": contacts.margin,
+        "n_steps": contacts.n_steps,
+        "step_min_distance": contacts.step_min_distance.tolist(),
+        "step": contacts.step.tolist(),
+        "substep": contacts.substep.tolist(),
+    }
+    for name in CONTACT_ARRAYS:
+        out[name] = np.asarray(getattr(contacts, name)).tolist()
+    if shared_time is None or not np.array_equal(shared_time, contacts.time):
+        out["time"] = contacts.time.tolist()
+    return out
+
+
+def _array(value: Any, shape: tuple[int, ...], dtype: type, where: str, path: Path) -> np.ndarray:
+    try:
+        out: np.ndarray = np.asarray(value, dtype=dtype)
+    except (TypeError, ValueError):
+        raise RecordError(path, f"{where} must be a numeric array") from None
+    if len(shape) == 2 and out.size == 0:
+        out = out.reshape(0, shape[1])
+    if out.shape != shape:
+        raise RecordError(path, f"{where} must have shape {shape}, got {out.shape}")
+    return out
+
+
+def decode_contacts(
+    data: Any, shared_time: np.ndarray | None, path: Path, where: str
+) -> NearContacts:
+    """Parse a ``contacts`` object back into :class:`~analysis.records.NearContacts`.
+
+    Parameters
+    ----------
+    data
+        The decoded JSON object.
+    shared_time
+        The condition header's ``time`` (used when the object has none).
+    path, where
+        The compact file and a description of the line, for error messages.
+
+    Returns
+    -------
+    NearContacts
+        The near contacts.
+
+    Raises
+    ------
+    RecordError
+        If a field is missing or has the wrong shape.
+    """
+    if not isinstance(data, Mapping):
+        raise RecordError(path, f"{where}: 'contacts' must be an object")
+    try:
+        n_steps = int(data["n_steps"])
+        margin = float(data["margin"])
+        step = _array(data["step"], (len(data["step"]),), int, f"{where}: contacts.step", path)
+        m = step.shape[0]
+        substep = _array(data["substep"], (m,), int, f"{where}: contacts.substep", path)
+        step_min = _array(
+            data["step_min_distance"], (n_steps,), float, f"{where}: contacts.min", path
+        )
+        arrays = {
+            name: _array(data[name], (m, 2), float, f"{where}: contacts.{name}", path)
+            for name in CONTACT_ARRAYS
+        }
+        raw_time = data.get("time")
+    except (KeyError, TypeError) as exc:
+        raise RecordError(path, f"{where}: 'contacts' lacks or mistypes {exc}") from None
+    if raw_time is not None:
+        times = np.asarray(raw_time, dtype=float)
+    elif shared_time is not None:
+        times = shared_time
+    else:
+        raise RecordError(path, f"{where}: no 'time' in the contacts nor in the header")
+    return NearContacts(
+        margin=margin,
+        n_steps=n_steps,
+        time=times,
+        step_min_distance=step_min,
+        step=step,
+        substep=substep,
+        **arrays,
+    )
+
+
+def decode_trial(
+    line: Mapping[str, Any], header: Mapping[str, Any], root: Path, path: Path, number: int
+) -> TrialRecord:
+    """One trial line of a condition file back into a :class:`~analysis.records.TrialRecord`.
+
+    Parameters
+    ----------
+    line
+        The decoded trial line.
+    header
+        The decoded header line of its file.
+    root
+        The compact directory (the record's ``path`` is ``root / source_path``).
+    path
+        The condition file.
+    number
+        The line number (1-based), for error messages.
+
+    Returns
+    -------
+    TrialRecord
+        The record, with ``contacts`` (or ``trajectory_problem``) and ``stored_in`` set.
+
+    Raises
+    ------
+    RecordError
+        If the line is malformed or its reassembled config does not match ``config_sha256``.
+    """
+    where = f"line {number}"
+    try:
+        source = str(line["source_path"])
+        data = dict(line["record"])
+        own = dict(line["config_own"])
+        digest = str(line["config_sha256"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise RecordError(path, f"{where}: malformed trial line ({exc})") from None
+    where = f"line {number} ({source})"
+    config = {**header["config_common"], **own}
+    data["config"] = {key: config[key] for key in sorted(config)}
+    if config_digest(data["config"]) != digest:
+        raise RecordError(path, f"{where}: the reassembled config does not match config_sha256")
+    try:
+        record = parse_record(data, root / source)
+    except RecordError as exc:
+        raise RecordError(path, f"{where}: {exc.detail}") from None
+    shared = header.get("time")
+    shared_time = None if shared is None else np.asarray(shared, dtype=float)
+    contacts = None
+    if line.get("contacts") is not None:
+        contacts = decode_contacts(line["contacts"], shared_time, path, where)
+    problem = line.get("trajectory_problem")
+    return replace(
+        record,
+        contacts=contacts,
+        trajectory_problem=None if problem is None else str(problem),
+        stored_in=path,
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# Reading (I/O)
+
+
+def is_compact(root: Path) -> bool:
+    """Whether ``root`` is a compact directory (holds :data:`MARKER_FILE`).
+
+    Parameters
+    ----------
+    root
+        A directory.
+
+    Returns
+    -------
+    bool
+        True for a directory written by :func:`compact_directory`.
+    """
+    return (root / MARKER_FILE).is_file()
+
+
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise RecordError(path, f"cannot be read as JSON ({exc})") from None
+
+
+def read_marker(root: Path) -> dict[str, Any]:
+    """Read and check ``root/compact.json``.
+
+    Parameters
+    ----------
+    root
+        The compact directory.
+
+    Returns
+    -------
+    dict
+        The marker document.
+
+    Raises
+    ------
+    RecordError
+        If it is unreadable, of another format or version, or lacks ``files``.
+    """
+    path = root / MARKER_FILE
+    marker = _read_json(path)
+    if not isinstance(marker, dict) or marker.get("format") != FORMAT:
+        raise RecordError(path, f"is not a {FORMAT!r} marker")
+    if marker.get("format_version") != FORMAT_VERSION:
+        raise RecordError(
+            path, f"format_version {marker.get('format_version')}; this code reads {FORMAT_VERSION}"
+        )
+    if not isinstance(marker.get("files"), dict):
+        raise RecordError(path, "key 'files' must be an object {path: number of records}")
+    return marker
+
+
+def read_condition_file(path: Path, root: Path) -> list[TrialRecord]:
+    """Every trial record of one ``<planner>.jsonl.gz``.
+
+    Parameters
+    ----------
+    path
+        The condition file.
+    root
+        The compact directory.
+
+    Returns
+    -------
+    list of TrialRecord
+        In file order.
+
+    Raises
+    ------
+    RecordError
+        If the file is unreadable or malformed.
+    """
+    try:
+        with gzip.open(path, "rt", encoding="utf-8") as handle:
+            lines = handle.read().splitlines()
+    except (OSError, EOFError, UnicodeDecodeError) as exc:
+        raise RecordError(path, f"cannot be read as gzip text ({exc})") from None
+    if not lines:
+        raise RecordError(path, "is empty (no header line)")
+    try:
+        decoded = [json.loads(text) for text in lines]
+    except json.JSONDecodeError as exc:
+        raise RecordError(path, f"line {exc.lineno}: not valid JSON ({exc.msg})") from None
+    header = decoded[0]
+    if (
+        not isinstance(header, dict)
+        or header.get("format") != FORMAT
+        or not isinstance(header.get("config_common"), dict)
+    ):
+        raise RecordError(path, f"line 1 is not a {FORMAT!r} condition header")
+    records = []
+    for number, line in enumerate(decoded[1:], start=2):
+        if not isinstance(line, dict):
+            raise RecordError(path, f"line {number} must be a JSON object")
+        records.append(decode_trial(line, header, root, path, number))
+    if header.get("n_records") != len(records):
+        raise RecordError(
+            path, f"header says {header.get('n_records')} records, the file holds {len(records)}"
+        )
+    return records
+
+
+def load_compact_records(root: Path) -> LoadResult:
+    """Read every record of a compact directory, as :func:`analysis.records.load_records` does.
+
+    Parameters
+    ----------
+    root
+        The compact directory.
+
+    Returns
+    -------
+    LoadResult
+        The records sorted by (re-rooted) path, as a raw directory lists them, and the unreadable
+        records of the raw directory (kept in the marker) as problems.
+
+    Raises
+    ------
+    RecordError
+        If the marker or a condition file is malformed, a listed file is missing, or a condition
+        file is not listed.
+    """
+    marker = read_marker(root)
+    listed = {str(name): n for name, n in marker["files"].items()}
+    present = {relative_path(p, root) for p in root.glob(f"*/*/*{CONDITION_SUFFIX}")}
+    unlisted = sorted(present - set(listed))
+    if unlisted:
+        raise RecordError(root / MARKER_FILE, f"does not list the condition files {unlisted}")
+    records: list[TrialRecord] = []
+    for name in sorted(listed):
+        path = root / name
+        if not path.is_file():
+            raise RecordError(root / MARKER_FILE, f"lists {name}, which is missing")
+        records.extend(read_condition_file(path, root))
+    problems = tuple(
+        RecordProblem(root / str(p["path"]), str(p["message"])) for p in marker.get("problems", [])
+    )
+    records.sort(key=lambda r: r.path)
+    return LoadResult(root, tuple(records), problems, n_other_files=0)
+
+
+# --------------------------------------------------------------------------------------------
+# Writing (I/O)
+
+
+@dataclass(frozen=True)
+class CompactionResult:
+    """What :func:`compact_directory` wrote."""
+
+    out: Path
+    n_records: int
+    n_problems: int
+    files: Mapping[str, int]
+    """Condition file (relative to ``out``) -> number of records."""
+    n_bytes: int
+    """Total size of everything written."""
+    seconds: float
+
+
+@dataclass(frozen=True)
+class _Source:
+    data: dict[str, Any]
+    record: TrialRecord
+    relative: str
+    contacts: NearContacts | None
+    problem: str | None
+
+
+def _read_source(root: Path, path: Path, margin: float) -> _Source:
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise RecordError(path, f"cannot be read as JSON ({exc})") from None
+    record = parse_record(data, path)
+    contacts: NearContacts | None = None
+    problem: str | None = None
+    if record.ok:
+        distance = safety_parameters(record.config).collision_distance
+        if not distance < margin:
+            raise CompactError(
+                f"{path}: collision distance {distance:g} m is not below the contact margin "
+                f"{margin:g} m; the compact form could not show its collisions"
+            )
+        try:
+            contacts = near_contacts(load_trajectory(record.trajectory_path), margin)
+        except RecordError as exc:
+            problem = exc.detail
+    return _Source(data, record, relative_path(path, root), contacts, problem)
+
+
+def _gzip(text: str) -> bytes:
+    """Deterministic gzip (no file name, mtime 0): the same records give the same bytes."""
+    buffer = io.BytesIO()
+    with gzip.GzipFile(
+        filename="", mode="wb", fileobj=buffer, mtime=0, compresslevel=GZIP_LEVEL
+    ) as handle:
+        handle.write(text.encode("utf-8"))
+    return buffer.getvalue()
+
+
+def _condition_text(sources: Sequence[_Source], out: Path, name: str) -> str:
+    key = sources[0].record.key
+    common = common_config([s.record.config for s in sources])
+    first_time = next((s.contacts.time for s in sources if s.contacts is not None), None)
+    header = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "env": key.env,
+        "human": key.human,
+        "planner": key.planner,
+        "n_records": len(sources),
+        "config_common": common,
+        "time": None if first_time is None else first_time.tolist(),
+    }
+    lines = [_canonical(header)]
+    for source in sources:
+        config = source.record.config
+        line = {
+            "source_path": source.relative,
+            "config_sha256": config_digest(config),
+            "config_own": {k: config[k] for k in sorted(config) if k not in common},
+            "record": trim_record(source.data),
+            "contacts": (
+                None if source.contacts is None else encode_contacts(source.contacts, first_time)
+            ),
+            "trajectory_problem": source.problem,
+        }
+        text = _canonical(line)
+        _verify(text, header, source, out / name, len(lines) + 1)
+        lines.append(text)
+    return "\n".join(lines) + "\n"
+
+
+def _verify(text: str, header: Mapping[str, Any], source: _Source, path: Path, n: int) -> None:
+    """Decode a freshly encoded line and check it gives back the kept record and contacts."""
+    decoded = decode_trial(json.loads(text), json.loads(_canonical(header)), path.parent, path, n)
+    expected = trim_record(source.data) | {"config": source.data["config"]}
+    got = json.loads(text)["record"] | {"config": decoded.config}
+    if _canonical(got) != _canonical(expected):
+        raise CompactError(f"{source.relative}: the compact record does not decode to the original")
+    if (decoded.contacts is None) != (source.contacts is None):
+        raise CompactError(f"{source.relative}: the contacts do not decode to the original")
+    if decoded.contacts is not None and source.contacts is not None:
+        for name in ("time", "step_min_distance", "step", "substep", *CONTACT_ARRAYS):
+            a, b = getattr(decoded.contacts, name), getattr(source.contacts, name)
+            if a.shape != b.shape or not np.array_equal(a, b, equal_nan=True):
+                raise CompactError(f"{source.relative}: contacts.{name} does not round-trip")
+
+
+def compact_directory(
+    source: Path,
+    out: Path,
+    skip_unreadable: bool = False,
+    force: bool = False,
+    margin: float = CONTACT_MARGIN,
+) -> CompactionResult:
+    """Write the compact copy of a raw sweep directory (module docstring, docs/records.md).
+
+    Parameters
+    ----------
+    source
+        The raw sweep directory (``record.json`` + ``trajectory.npz`` per trial).
+    out
+        The compact directory to write; must not exist or be empty unless ``force``.
+    skip_unreadable
+        Keep unreadable records as listed problems (as ``--skip-unreadable`` of the analysis
+        reports them) instead of refusing.
+    force
+        Replace a previous compact copy in ``out`` (its marker, manifest and condition files).
+    margin
+        Keep the sub-steps closer than this (m); must exceed every record's collision distance.
+
+    Returns
+    -------
+    CompactionResult
+        Files written, counts, size and time.
+
+    Raises
+    ------
+    CompactError
+        If ``source`` holds no record, a record is unreadable (unless ``skip_unreadable``), a
+        collision distance is not below :data:`analysis.records.CONTACT_MARGIN`, a record does
+        not round-trip, or ``out`` is not empty.
+    """
+    started = time.perf_counter()
+    if not source.is_dir():
+        raise CompactError(f"{source} is not a directory")
+    if out.exists() and any(out.iterdir()):
+        if not (force and is_compact(out)):
+            raise CompactError(
+                f"{out} is not empty (pass --force to replace a previous compact copy)"
+            )
+        for stale in out.glob(f"*/*/*{CONDITION_SUFFIX}"):
+            stale.unlink()
+        (out / MARKER_FILE).unlink()
+    groups: dict[tuple[str, str, str], list[_Source]] = defaultdict(list)
+    problems: list[dict[str, str]] = []
+    for path in find_record_paths(source, exclude=[out]):
+        try:
+            item = _read_source(source, path, margin)
+        except RecordError as exc:
+            problems.append({"path": relative_path(path, source), "message": exc.detail})
+            continue
+        key = item.record.key
+        groups[(key.env, key.human, key.planner)].append(item)
+    if problems and not skip_unreadable:
+        details = "\n".join(f"  {p['path']}: {p['message']}" for p in problems)
+        raise CompactError(
+            f"{len(problems)} record file(s) under {source} cannot be read "
+            f"(pass --skip-unreadable to keep them as listed problems):\n{details}"
+        )
+    if not groups:
+        raise CompactError(f"no readable trial record under {source}")
+    out.mkdir(parents=True, exist_ok=True)
+    files: dict[str, int] = {}
+    n_bytes = 0
+    for (env, human, planner), sources in sorted(groups.items()):
+        sources.sort(key=lambda s: (s.record.key.trial, s.relative))
+        name = f"{env}/{human}/{planner}{CONDITION_SUFFIX}"
+        data = _gzip(_condition_text(sources, out, name))
+        target = out / name
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(data)
+        files[name] = len(sources)
+        n_bytes += len(data)
+    manifest = source / MANIFEST_FILE
+    if manifest.is_file():
+        shutil.copyfile(manifest, out / MANIFEST_FILE)
+        n_bytes += manifest.stat().st_size
+    marker = {
+        "format": FORMAT,
+        "format_version": FORMAT_VERSION,
+        "contact_margin": margin,
+        "dropped_step_fields": [".".join(p) for p in DROPPED_STEP_FIELDS],
+        "n_records": sum(files.values()),
+        "files": files,
+        "problems": problems,
+        "documentation": "docs/records.md",
+    }
+    marker_text = json.dumps(marker, indent=1, sort_keys=True) + "\n"
+    (out / MARKER_FILE).write_text(marker_text, encoding="utf-8")
+    n_bytes += len(marker_text.encode())
+    return CompactionResult(
+        out=out,
+        n_records=sum(files.values()),
+        n_problems=len(problems),
+        files=files,
+        n_bytes=n_bytes,
+        seconds=time.perf_counter() - started,
+    )
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: ``python -m analysis.compact DIR OUT [options]`` (module docstring)."""
+    parser = argparse.ArgumentParser(
+        prog="python -m analysis.compact", description=__doc__.split("\n\n")[0]
+    )
+    parser.add_argument("directory", type=Path, help="raw sweep directory")
+    parser.add_argument("out", type=Path, help="compact directory to write")
+    parser.add_argument(
+        "--skip-unreadable",
+        action="store_true",
+        help="keep unreadable records as listed problems instead of refusing",
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="replace a previous compact copy in OUT"
+    )
+    parser.add_argument(
+        "--margin",
+        type=float,
+        default=CONTACT_MARGIN,
+        help=f"keep sub-steps closer than this, m (default {CONTACT_MARGIN:g})",
+    )
+    args = parser.parse_args(argv)
+    try:
+        result = compact_directory(
+            args.directory, args.out, args.skip_unreadable, args.force, args.margin
+        )
+    except (CompactError, RecordError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    per_trial = result.n_bytes / max(result.n_records, 1)
+    print(
+        f"wrote {result.n_records} records in {len(result.files)} condition files to "
+        f"{result.out}: {result.n_bytes / 1e6:.2f} MB ({per_trial / 1e3:.1f} kB per record) "
+        f"in {result.seconds:.1f} s"
+        + (f"; {result.n_problems} unreadable record(s) listed" if result.n_problems else "")
+    )
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())
