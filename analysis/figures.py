@@ -311,14 +311,22 @@ class Snapshot:
     reason: str
 
 
-def _enters_ellipsoid(record: TrialRecord, step: int) -> bool:
+def _intrusion(record: TrialRecord, step: int) -> float:
+    """Smallest ``(pR^t - c^t)^T Q^-1 (pR^t - c^t)`` of a feasible plan (< 1: it enters E_p^t)."""
     s = record.steps[step]
-    if s.plan is None:
-        return False
-    return any(
-        ell.contains(point)
-        for ell, point in zip(s.position_ellipsoids, s.plan.robot_position, strict=False)
+    if s.plan is None or s.plan_status != "feasible":
+        return float("inf")
+    return min(
+        (
+            ell.normalised_distance(point)
+            for ell, point in zip(s.position_ellipsoids, s.plan.robot_position, strict=False)
+        ),
+        default=float("inf"),
     )
+
+
+def _enters_ellipsoid(record: TrialRecord, step: int) -> bool:
+    return _intrusion(record, step) < 1.0
 
 
 def choose_snapshot(
@@ -329,9 +337,12 @@ def choose_snapshot(
 ) -> Snapshot | None:
     """Pick the (env, human, trial, step) of Fig. 4.
 
-    Default: the first (env, human, trial), in table order, with ok records for both planners and
-    a step where a CASI plan position lies inside its predicted position ellipsoid; the first
-    such step. Else the first pair of ok records, step 0.
+    Default: step 0 (where both planners face the very same state, S1.5 pairing) of the
+    (env, human, trial) whose feasible CASI plan goes deepest into a predicted position
+    ellipsoid (smallest normalised distance; ties in table order): the situation the paper's
+    Fig. 4 illustrates. If no CASI plan enters one at step 0, the first step of the first trial
+    where one does; else the first pair of ok records, step 0. With ``requested`` (env, human,
+    trial) and no step, the first step of that trial where the CASI plan enters an ellipsoid.
 
     Parameters
     ----------
@@ -372,6 +383,21 @@ def choose_snapshot(
             chosen = min(max(step, 0), max(n_steps - 1, 0))
             return Snapshot(env, human, trial, chosen, casi, ca, f"requested step {step}")
         candidates = [candidates[0]]
+    else:
+        depth = [(_intrusion(rec, 0), i) for i, (_, rec, _) in enumerate(candidates)]
+        deepest, index = min(depth, default=(float("inf"), -1))
+        if deepest < 1.0:
+            key = candidates[index][0]
+            return Snapshot(
+                key.env,
+                key.human,
+                key.trial,
+                0,
+                casi,
+                ca,
+                f"step 0 (same state for both planners) where the {planner_label(casi)} plan "
+                "goes deepest into a predicted ellipsoid",
+            )
     for key, rec, other_rec in candidates:
         n_steps = min(len(rec.steps), len(other_rec.steps))
         for step in range(n_steps):

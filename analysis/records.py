@@ -102,14 +102,17 @@ class Ellipsoid:
     centre: np.ndarray
     shape: np.ndarray
 
-    def contains(self, point: np.ndarray) -> bool:
-        """Whether ``point`` (2,) lies in the closed ellipsoid."""
+    def normalised_distance(self, point: np.ndarray) -> float:
+        """``(x - c)^T Q^-1 (x - c)``: below 1 inside, 0 at the centre; inf if Q is singular."""
         offset = np.asarray(point, dtype=float) - self.centre
         try:
-            value = float(offset @ np.linalg.solve(self.shape, offset))
+            return float(offset @ np.linalg.solve(self.shape, offset))
         except np.linalg.LinAlgError:
-            return False
-        return value <= 1.0
+            return float("inf")
+
+    def contains(self, point: np.ndarray) -> bool:
+        """Whether ``point`` (2,) lies in the closed ellipsoid."""
+        return self.normalised_distance(point) <= 1.0
 
 
 @dataclass(frozen=True)
