@@ -17,6 +17,7 @@ defaults:
   - override hydra/sweeper: trials        # pre-flight, manifest, resume, progress (S9)
   - override hydra/launcher: joblib       # local parallel workers (S9)
   - override hydra/job_logging: quiet
+  - override hydra/hydra_logging: sweep   # our progress lines, not the launchers' per-job lines
 
 experiment_name: single      # names the results folder and the manifest
 seed: 2021                   # S1.5 base seed; a trial's seed derives from (seed, env, human, trial)
@@ -33,5 +34,7 @@ hydra:
   output_subdir: null        # the trial record holds the resolved config; no per-job copies
   job:
     chdir: false
-  launcher:
-    n_jobs: -1               # one worker per core; e.g. hydra.launcher.n_jobs=1
+  # The local launcher (joblib) runs one worker per core (its n_jobs defaults to -1); choose
+  # fewer with hydra.launcher.n_jobs=1. Cluster engines: hydra/launcher=ray_cluster or
+  # hydra/launcher=slurm (docs/cluster.md). Launcher settings are not set here, so that every
+  # launcher composes with this file.

@@ -22,6 +22,8 @@ class TrialSweeperConf:
     max_batch_size: Optional[int] = None  # noqa: UP045
     # Skip trials whose ok record exists for the same config (resume).
     skip_done: bool = True
+    # Pre-flight only: validate every job, write the manifest, print what would run, run none.
+    dry_run: bool = False
 
 
 ConfigStore.instance().store(

@@ -4,7 +4,9 @@ Before any trial starts it composes the config of every job, validates it with
 :func:`pipeline.config.build_settings` (a bad override fails here, naming the file, key and
 value), writes ``DIR/manifest.json`` and drops the trials whose ``ok`` record already exists for
 the same config. The rest go to the configured launcher (local joblib workers by default, or
-Ray / Slurm) in batches, with a progress line after each batch and a summary at the end.
+Ray / Slurm, docs/cluster.md) in batches, with a progress line after each batch and a summary
+in ``DIR/sweep_summary.json`` at the end. ``hydra.sweeper.dry_run=true`` stops after the
+pre-flight and the manifest and prints what would run.
 
 Composing 1350 configs one by one costs most of a minute, so jobs that differ only in ``trial``
 share one composition: the trial index changes nothing else in the config.
@@ -20,6 +22,8 @@ from pathlib import Path
 from typing import Any, cast
 
 from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
+from hydra.core.config_loader import ConfigLoader
+from hydra.core.object_type import ObjectType
 from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.utils import JobReturn, JobStatus
 from omegaconf import OmegaConf
@@ -35,6 +39,8 @@ log = logging.getLogger(__name__)
 DEFAULT_BATCHES = 20
 #: Fewest jobs per worker in one batch, so that batch boundaries cost little idle time.
 MIN_JOBS_PER_WORKER = 4
+#: Jobs listed one by one by a dry run (``hydra.sweeper.dry_run=true``).
+DRY_RUN_SHOWN = 10
 
 
 class SweepConfigError(ValueError):
@@ -49,6 +55,39 @@ class PlannedTrial:
     key: TrialKey
     directory: Path
     done: bool
+
+
+class _SearchPathGlobLoader:
+    """Hydra's config loader, with ``glob(...)`` also listing the run's ``hydra.searchpath``.
+
+    Hydra 1.3 evaluates a sweep such as ``human=glob(*)`` against the primary config's search
+    path only, so a behaviour added in a user's own config directory
+    (``hydra.searchpath=[file://DIR]``, S9) would be silently left out of the sweep. Everything
+    else is delegated unchanged.
+    """
+
+    def __init__(self, loader: Any, config_name: str | None, overrides: Sequence[str]) -> None:
+        self._loader = loader
+        self._config_name = config_name
+        self._overrides = list(overrides)
+
+    def get_group_options(
+        self,
+        group_name: str,
+        results_filter: ObjectType | None = ObjectType.CONFIG,
+        config_name: str | None = None,
+        overrides: list[str] | None = None,
+    ) -> list[str]:
+        options: list[str] = self._loader.get_group_options(
+            group_name,
+            results_filter=results_filter,
+            config_name=config_name or self._config_name,
+            overrides=[*self._overrides, *(overrides or [])],
+        )
+        return options
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._loader, name)
 
 
 def _trial_of(overrides: Sequence[str]) -> int | None:
@@ -66,9 +105,11 @@ class TrialSweeper(BasicSweeper):
         params: dict[str, str] | None = None,
         max_batch_size: int | None = None,
         skip_done: bool = True,
+        dry_run: bool = False,
     ) -> None:
         super().__init__(max_batch_size=max_batch_size, params=params)
         self.skip_done = skip_done
+        self.dry_run = dry_run
 
     # ------------------------------------------------------------------ pre-flight
 
@@ -121,17 +162,53 @@ class TrialSweeper(BasicSweeper):
     # ------------------------------------------------------------------ sweep
 
     def _n_workers(self) -> int:
+        """Trials the launcher runs at once: sizes the batches and goes into the summary."""
         assert self.config is not None
         n_jobs = OmegaConf.select(self.config, "hydra.launcher.n_jobs", default=None)
-        if isinstance(n_jobs, int) and n_jobs > 0:
+        if isinstance(n_jobs, int) and n_jobs > 0:  # joblib
             return n_jobs
+        ask = getattr(self.launcher, "n_workers", None)  # ray_cluster: the cluster's CPUs
+        if callable(ask):
+            return int(ask())
+        parallelism = OmegaConf.select(
+            self.config, "hydra.launcher.array_parallelism", default=None
+        )
+        if isinstance(parallelism, int) and parallelism > 0:  # submitit_slurm
+            return parallelism
         return os.cpu_count() or 1
+
+    def _report_dry_run(self, experiment: str, planned: Sequence[PlannedTrial]) -> None:
+        pending = [p for p in planned if not p.done]
+        per_planner: dict[str, list[int]] = {}
+        for p in planned:
+            counts = per_planner.setdefault(p.key.planner, [0, 0])
+            counts[0] += 1
+            counts[1] += not p.done
+        log.info(
+            "dry run of %s: all %d jobs are valid; %d would run, %d are done",
+            experiment,
+            len(planned),
+            len(pending),
+            len(planned) - len(pending),
+        )
+        for planner, (total, to_run) in per_planner.items():
+            log.info("  %s: %d trials, %d would run", planner, total, to_run)
+        for p in pending[:DRY_RUN_SHOWN]:
+            log.info("  would run: %s", " ".join(p.overrides))
+        if len(pending) > DRY_RUN_SHOWN:
+            log.info("  ... and %d more", len(pending) - DRY_RUN_SHOWN)
 
     def sweep(self, arguments: list[str]) -> Any:
         assert self.config is not None and self.launcher is not None
         assert self.hydra_context is not None
         started = time.perf_counter()
-        parser = OverridesParser.create(config_loader=self.hydra_context.config_loader)
+        hydra_overrides = OmegaConf.select(self.config, "hydra.overrides.hydra", default=[])
+        loader = _SearchPathGlobLoader(
+            self.hydra_context.config_loader,
+            OmegaConf.select(self.config, "hydra.job.config_name", default=None),
+            [str(o) for o in hydra_overrides if str(o).startswith("hydra.searchpath")],
+        )
+        parser = OverridesParser.create(config_loader=cast(ConfigLoader, loader))
         overrides = parser.parse_overrides([*self._parse_config(), *arguments])
         (jobs,) = self.split_arguments(overrides, None)
 
@@ -144,6 +221,11 @@ class TrialSweeper(BasicSweeper):
         experiment = planned[0].key.experiment
         write_manifest(results_dir, experiment, [p.key for p in planned])
         pending = [p for p in planned if not p.done]
+        preflight = time.perf_counter() - tic
+        if self.dry_run:
+            log.info("pre-flight %.1f s; manifest in %s", preflight, results_dir)
+            self._report_dry_run(experiment, planned)
+            return []
         log.info(
             "%s: %d trials (%d already done), %d to run on %d workers; pre-flight %.1f s; "
             "results in %s",
@@ -152,7 +234,7 @@ class TrialSweeper(BasicSweeper):
             len(planned) - len(pending),
             len(pending),
             self._n_workers(),
-            time.perf_counter() - tic,
+            preflight,
             results_dir,
         )
 

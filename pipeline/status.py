@@ -1,0 +1,261 @@
+"""Where a sweep stands: its records counted against its manifest (S9).
+
+    python -m pipeline.status DIR            (or: make status EXP=paper)
+    python -m pipeline.status DIR --json     (the same, machine-readable)
+
+It only reads: ``DIR/manifest.json``, each expected trial's ``record.json`` and
+``DIR/sweep_summary.json``. Records are written atomically (write-then-rename, see
+:mod:`pipeline.record`), so a record that exists is complete, and the command gives a true count
+while the sweep runs. Temporary files of a write in progress are never counted.
+
+Every expected trial is in exactly one state:
+
+``ok``
+    an ``ok`` record;
+``failed``
+    a ``failed`` record (listed with its error);
+``pending``
+    no record yet, while the sweep may still be running or was interrupted (no summary newer
+    than the manifest): the trial is running or not started;
+``missing``
+    no record although the sweep that wrote the manifest has finished;
+``unreadable``
+    a ``record.json`` that does not parse (never written by this code; listed by path).
+
+Records under ``DIR`` whose trial is not in the manifest are counted as ``unexpected``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from pipeline import record as rec
+from pipeline.manifest import SUMMARY_FILE, read_manifest
+
+#: States of an expected trial, in display order.
+STATES = ("ok", "failed", "pending", "missing", "unreadable")
+
+
+@dataclass(frozen=True)
+class TrialState:
+    """The state of one expected trial."""
+
+    env: str
+    human: str
+    planner: str
+    trial: int
+    state: str
+    """One of :data:`STATES`."""
+    error: str | None = None
+    """First line of the error of a failed trial (type and message)."""
+
+    @property
+    def label(self) -> str:
+        """``env/human/planner/trial_kk``, the trial's directory under the results folder."""
+        return f"{self.env}/{self.human}/{self.planner}/trial_{self.trial:02d}"
+
+
+@dataclass(frozen=True)
+class SweepStatus:
+    """Counts of a sweep's trials by state, per planner and in total."""
+
+    results_dir: Path
+    experiment: str
+    created_at: str
+    finished: bool
+    """True iff ``sweep_summary.json`` is at least as recent as the manifest."""
+    trials: tuple[TrialState, ...]
+    n_unexpected: int = 0
+    """Records under the results folder whose trial is not in the manifest."""
+    planners: tuple[str, ...] = field(default=())
+    """Planners in manifest order."""
+
+    def counts(self, planner: str | None = None) -> dict[str, int]:
+        """Number of trials per state, for one planner or (None) for all."""
+        c = Counter(t.state for t in self.trials if planner is None or t.planner == planner)
+        return {s: c.get(s, 0) for s in STATES}
+
+    @property
+    def failures(self) -> tuple[TrialState, ...]:
+        """The failed trials, in manifest order."""
+        return tuple(t for t in self.trials if t.state == "failed")
+
+    @property
+    def complete(self) -> bool:
+        """Every expected trial has an ``ok`` record."""
+        return all(t.state == "ok" for t in self.trials)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain data for ``--json``."""
+        return {
+            "results_dir": str(self.results_dir),
+            "experiment": self.experiment,
+            "created_at": self.created_at,
+            "finished": self.finished,
+            "n_trials": len(self.trials),
+            "total": self.counts(),
+            "per_planner": {p: self.counts(p) for p in self.planners},
+            "n_unexpected": self.n_unexpected,
+            "failures": [
+                {"key": t.label, "error": t.error}
+                for t in self.trials
+                if t.state in ("failed", "unreadable")
+            ],
+        }
+
+
+#: Longest error text shown per failed trial (the record holds the full traceback).
+_ERROR_CHARS = 240
+
+
+def _error_line(record: dict[str, Any]) -> str:
+    error = record.get("error") or {}
+    lines = [x.strip() for x in str(error.get("message", "")).splitlines() if x.strip()]
+    text = f"{error.get('type', 'Error')}: {' / '.join(lines[:2])}"
+    return text if len(text) <= _ERROR_CHARS else text[: _ERROR_CHARS - 3] + "..."
+
+
+def _state(directory: Path, finished: bool) -> tuple[str, str | None]:
+    path = directory / rec.RECORD_FILE
+    if not path.is_file():
+        return ("missing" if finished else "pending"), None
+    record = rec.read_record(directory)
+    if record is None:
+        return "unreadable", f"{path}: not a valid record"
+    if record.get("status") == rec.STATUS_OK:
+        return "ok", None
+    if record.get("status") == rec.STATUS_FAILED:
+        return "failed", _error_line(record)
+    return "unreadable", f"{path}: unknown status {record.get('status')!r}"
+
+
+def _count_unexpected(results_dir: Path, expected: set[Path]) -> int:
+    # Layout DIR/<env>/<human>/<planner>/trial_<kk>/record.json (docs/design.md).
+    found = {p.parent for p in results_dir.glob(f"*/*/*/trial_*/{rec.RECORD_FILE}")}
+    return len(found - expected)
+
+
+def sweep_status(results_dir: str | Path) -> SweepStatus:
+    """Read the manifest of ``results_dir`` and the state of every trial it expects.
+
+    Parameters
+    ----------
+    results_dir : str or Path
+        The folder a sweep writes to (its ``results_dir``).
+
+    Returns
+    -------
+    SweepStatus
+
+    Raises
+    ------
+    FileNotFoundError, ValueError
+        No manifest, or a manifest that is not valid (the message names the path).
+    """
+    root = Path(results_dir)
+    manifest = read_manifest(root)
+    created_at = str(manifest.get("created_at", ""))
+    finished = False
+    summary_path = root / SUMMARY_FILE
+    if summary_path.is_file():
+        try:
+            summary = json.loads(summary_path.read_text())
+            # ISO 8601 UTC strings of one format compare in time order.
+            finished = str(summary.get("finished_at", "")) >= created_at
+        except (OSError, ValueError):
+            finished = False
+    states: list[TrialState] = []
+    directories: set[Path] = set()
+    planners: dict[str, None] = {}
+    for entry in manifest["trials"]:
+        env, human, planner, trial = (
+            str(entry["env"]),
+            str(entry["human"]),
+            str(entry["planner"]),
+            int(entry["trial"]),
+        )
+        planners[planner] = None
+        directory = rec.trial_dir(root, env, human, planner, trial)
+        directories.add(directory)
+        state, error = _state(directory, finished)
+        states.append(TrialState(env, human, planner, trial, state, error))
+    return SweepStatus(
+        results_dir=root,
+        experiment=str(manifest.get("experiment", "?")),
+        created_at=created_at,
+        finished=finished,
+        trials=tuple(states),
+        n_unexpected=_count_unexpected(root, directories),
+        planners=tuple(planners),
+    )
+
+
+def format_status(status: SweepStatus) -> str:
+    """Human-readable table of a :class:`SweepStatus`, failures listed by key."""
+    if status.finished:
+        phase = "finished"
+    else:
+        phase = "running or interrupted (pending = running or not started)"
+    lines = [
+        f"{status.experiment}: {len(status.trials)} trials in {status.results_dir} "
+        f"(manifest {status.created_at}); sweep {phase}",
+        "",
+    ]
+    header = ["planner", *STATES, "total"]
+    rows = []
+    for name, counts in [
+        *((p, status.counts(p)) for p in status.planners),
+        ("all", status.counts()),
+    ]:
+        rows.append([name, *(str(counts[s]) for s in STATES), str(sum(counts.values()))])
+    widths = [max(len(r[i]) for r in [header, *rows]) for i in range(len(header))]
+    for r in [header, *rows]:
+        cells = [
+            c.rjust(w) if i else c.ljust(w) for i, (c, w) in enumerate(zip(r, widths, strict=True))
+        ]
+        lines.append("  ".join(cells))
+    if status.n_unexpected:
+        lines += ["", f"{status.n_unexpected} record(s) under the folder are not in the manifest"]
+    bad = [t for t in status.trials if t.state in ("failed", "unreadable")]
+    if bad:
+        lines += ["", f"{len(bad)} failed or unreadable:"]
+        lines += [f"  {t.label}: {t.error}" for t in bad]
+        lines += ["rerun the sweep's command to retry only these (done trials are skipped)"]
+    missing = [t for t in status.trials if t.state == "missing"]
+    if missing:
+        lines += ["", f"{len(missing)} missing (no record although the sweep finished):"]
+        lines += [f"  {t.label}" for t in missing[:20]]
+        if len(missing) > 20:
+            lines.append(f"  ... and {len(missing) - 20} more")
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line: print the status of a sweep; exit 2 without a manifest."""
+    parser = argparse.ArgumentParser(
+        prog="python -m pipeline.status", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("results_dir", type=Path, help="the sweep's results folder")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    args = parser.parse_args(argv)
+    try:
+        status = sweep_status(args.results_dir)
+    except (FileNotFoundError, ValueError) as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    if args.json:
+        print(json.dumps(status.to_dict(), indent=1))
+    else:
+        print(format_status(status))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

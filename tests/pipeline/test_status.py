@@ -1,0 +1,88 @@
+"""``python -m pipeline.status``: records counted against the manifest (S9)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from pipeline import record as rec
+from pipeline.config import TrialKey
+from pipeline.manifest import SUMMARY_FILE, write_manifest
+from pipeline.provenance import utc_now
+from pipeline.status import format_status, main, sweep_status
+
+KEYS = [TrialKey("demo", "env1", "indep", p, t) for p in ("ca", "casi_06") for t in range(3)]
+
+
+def _write(root: Path, key: TrialKey, status: str, message: str = "") -> Path:
+    directory = rec.trial_dir(root, key.env, key.human, key.planner, key.trial)
+    record = {"status": status, "key": key.as_dict()}
+    if status == rec.STATUS_FAILED:
+        record["error"] = {"type": "RuntimeError", "message": message, "traceback": "..."}
+    return rec.write_record(directory, record)
+
+
+@pytest.fixture
+def sweep(tmp_path: Path) -> Path:
+    """A sweep in progress: 2 ok, 1 failed, 1 torn temporary file, 2 not started."""
+    root = tmp_path / "results"
+    write_manifest(root, "demo", KEYS)
+    _write(root, KEYS[0], rec.STATUS_OK)
+    _write(root, KEYS[3], rec.STATUS_OK)
+    _write(root, KEYS[4], rec.STATUS_FAILED, "No such IPOPT option: x\nsecond line")
+    # A write interrupted before its rename leaves only a temporary file: not a record.
+    directory = rec.trial_dir(root, "env1", "indep", "ca", 1)
+    directory.mkdir(parents=True)
+    (directory / ".record.json.abc.tmp").write_text('{"status": "ok", "ke')
+    return root
+
+
+def test_counts_while_running(sweep: Path) -> None:
+    status = sweep_status(sweep)
+    assert not status.finished
+    assert status.counts() == {"ok": 2, "failed": 1, "pending": 3, "missing": 0, "unreadable": 0}
+    assert status.counts("ca") == {
+        "ok": 1,
+        "failed": 0,
+        "pending": 2,
+        "missing": 0,
+        "unreadable": 0,
+    }
+    assert [t.label for t in status.failures] == ["env1/indep/casi_06/trial_01"]
+    assert status.failures[0].error == "RuntimeError: No such IPOPT option: x / second line"
+    assert not status.complete
+
+
+def test_missing_once_the_sweep_has_finished(sweep: Path) -> None:
+    rec.write_bytes_atomic(sweep / SUMMARY_FILE, json.dumps({"finished_at": utc_now()}).encode())
+    status = sweep_status(sweep)
+    assert status.finished
+    assert status.counts()["missing"] == 3 and status.counts()["pending"] == 0
+    text = format_status(status)
+    assert "3 missing" in text and "env1/indep/ca/trial_02" in text
+
+
+def test_unreadable_and_unexpected_records(sweep: Path) -> None:
+    (rec.trial_dir(sweep, "env1", "indep", "ca", 2) / rec.RECORD_FILE).parent.mkdir(parents=True)
+    (rec.trial_dir(sweep, "env1", "indep", "ca", 2) / rec.RECORD_FILE).write_text("{not json")
+    _write(sweep, TrialKey("demo", "env2", "indep", "ca", 0), rec.STATUS_OK)
+    status = sweep_status(sweep)
+    assert status.counts()["unreadable"] == 1
+    assert status.n_unexpected == 1
+
+
+def test_command_line(sweep: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([str(sweep)]) == 0
+    out = capsys.readouterr().out
+    assert "demo: 6 trials" in out
+    assert "env1/indep/casi_06/trial_01: RuntimeError: No such IPOPT option" in out
+    assert main([str(sweep), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["total"]["ok"] == 2 and data["per_planner"]["casi_06"]["failed"] == 1
+
+
+def test_command_line_without_manifest(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main([str(tmp_path)]) == 2
+    assert "no manifest" in capsys.readouterr().err
