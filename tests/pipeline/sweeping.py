@@ -1,0 +1,110 @@
+"""Helpers of the sweep tests: run a real sweep in a subprocess and read what it wrote."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from pipeline import record as rec
+from pipeline.manifest import MANIFEST_FILE, SUMMARY_FILE
+
+REPO = Path(__file__).resolve().parents[2]
+CONF = REPO / "conf"
+#: The tiny experiment's grid (conf/experiment/tiny.yaml): env1 x indep x {ca, casi_06} x 2.
+TINY_KEYS = tuple(
+    ("env1", "indep", planner, trial) for planner in ("ca", "casi_06") for trial in (0, 1)
+)
+#: Longest a tiny sweep may take before the test fails instead of hanging.
+SWEEP_TIMEOUT_S = 240
+
+Key = tuple[str, str, str, int]
+
+
+def sweep_env(extra: Mapping[str, str] | None = None) -> dict[str, str]:
+    """Environment of a sweep subprocess: single-threaded BLAS, no user Hydra settings."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("HYDRA_")}
+    env.update({"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"})
+    env.update(extra or {})
+    return env
+
+
+def sweep_command(results_dir: Path, *overrides: str, experiment: str = "tiny") -> list[str]:
+    """``python -m pipeline.run -m experiment=... results_dir=... OVERRIDES``."""
+    return [
+        sys.executable,
+        "-m",
+        "pipeline.run",
+        "-m",
+        f"experiment={experiment}",
+        f"results_dir={results_dir}",
+        *overrides,
+    ]
+
+
+def run_sweep(
+    results_dir: Path,
+    *overrides: str,
+    cwd: Path,
+    env: Mapping[str, str] | None = None,
+    check: bool = True,
+) -> subprocess.CompletedProcess[str]:
+    """Run a sweep to the end; with ``check``, fail the test on a non-zero exit with its output."""
+    proc = subprocess.run(
+        sweep_command(results_dir, *overrides),
+        cwd=cwd,
+        env=sweep_env(env),
+        capture_output=True,
+        text=True,
+        timeout=SWEEP_TIMEOUT_S,
+        check=False,
+    )
+    if check and proc.returncode != 0:
+        raise AssertionError(
+            f"sweep exited {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
+        )
+    return proc
+
+
+def record_paths(results_dir: Path) -> list[Path]:
+    """Every ``record.json`` under the results folder (temporary files do not match)."""
+    return sorted(results_dir.glob(f"*/*/*/trial_*/{rec.RECORD_FILE}"))
+
+
+def read_records(results_dir: Path) -> dict[Key, dict[str, Any]]:
+    """All records by (env, human, planner, trial); every file must be valid JSON."""
+    out: dict[Key, dict[str, Any]] = {}
+    for path in record_paths(results_dir):
+        record = json.loads(path.read_text())  # raises on a torn or corrupt file
+        k = record["key"]
+        key = (k["env"], k["human"], k["planner"], int(k["trial"]))
+        assert key not in out, f"two records of {key}"
+        assert path.parent == rec.trial_dir(results_dir, *key), f"{path} holds {key}"
+        out[key] = record
+    return out
+
+
+def manifest_keys(results_dir: Path) -> list[Key]:
+    """The trials ``manifest.json`` expects, in its order."""
+    manifest = json.loads((results_dir / MANIFEST_FILE).read_text())
+    return [(t["env"], t["human"], t["planner"], int(t["trial"])) for t in manifest["trials"]]
+
+
+def summary(results_dir: Path) -> dict[str, Any]:
+    """``sweep_summary.json``."""
+    data: dict[str, Any] = json.loads((results_dir / SUMMARY_FILE).read_text())
+    return data
+
+
+def assert_all_ok(results_dir: Path, keys: Sequence[Key]) -> dict[Key, dict[str, Any]]:
+    """Exactly one ``ok`` record per expected trial, with its trajectory, and nothing else."""
+    records = read_records(results_dir)
+    assert sorted(records) == sorted(keys), f"records {sorted(records)} != expected {sorted(keys)}"
+    for key, record in records.items():
+        assert record["status"] == rec.STATUS_OK, (key, record.get("error"))
+        assert (rec.trial_dir(results_dir, *key) / rec.TRAJECTORY_FILE).is_file()
+    return records
