@@ -48,11 +48,21 @@ test: lint ## Lint, type-check and run the test suite (what CI runs)
 test-slow: $(STAMP) ## The long checks (pytest -m slow)
 	$(PY) -m pytest -m slow
 
+# Sub-steps kept in the committed compact records: those closer than this (m), just above the
+# S8 collision distance of 0.05 m, so the audit recomputes every collision exactly.
+CONTACT_MARGIN := 0.06
+
 .PHONY: reproduce
 reproduce: $(STAMP) ## The whole study: 1350 trials on local workers, then the analysis (results/paper/)
 	$(PY) -m pipeline.run -m experiment=paper results_dir=$(RESULTS)/paper hydra.launcher.n_jobs=$(JOBS)
-	$(PY) -m analysis $(RESULTS)/paper
-	$(PY) -m analysis.audit $(RESULTS)/paper
+	$(PY) -m analysis.compact $(RESULTS)/paper $(RESULTS)/paper/records --force --margin $(CONTACT_MARGIN)
+	$(MAKE) --no-print-directory report
+
+.PHONY: report
+report: $(STAMP) ## Rebuild results/paper/report/ from the committed compact records (no simulation)
+	$(PY) -m analysis $(RESULTS)/paper/records --out $(RESULTS)/paper/report
+	$(PY) -m analysis.audit $(RESULTS)/paper/records --out $(RESULTS)/paper/report
+	$(PY) -m analysis.check_report $(RESULTS)/paper/records $(RESULTS)/paper/report
 
 .PHONY: smoke
 smoke: $(STAMP) ## A small sweep (18 trials) and its analysis (results/smoke/)
