@@ -25,7 +25,7 @@ from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.config_loader import ConfigLoader
 from hydra.core.object_type import ObjectType
 from hydra.core.override_parser.overrides_parser import OverridesParser
-from hydra.core.utils import JobReturn, JobStatus
+from hydra.core.utils import JobStatus
 from omegaconf import OmegaConf
 
 from pipeline import record as rec
@@ -241,7 +241,6 @@ class TrialSweeper(BasicSweeper):
         batch_size = self.max_batch_size or max(
             MIN_JOBS_PER_WORKER * self._n_workers(), math.ceil(len(pending) / DEFAULT_BATCHES)
         )
-        returns: list[Sequence[JobReturn]] = []
         n_ok = n_failed = n_skipped = 0
         failures: list[dict[str, Any]] = []
         run_started = time.perf_counter()
@@ -261,7 +260,9 @@ class TrialSweeper(BasicSweeper):
                     n_failed += 1
                     error = value.get("error") if isinstance(value, dict) else repr(r._return_value)
                     failures.append({**p.key.as_dict(), "error": error, "dir": str(p.directory)})
-            returns.append(results)
+            # The JobReturns (each holding a full composed config) are dropped here: kept for
+            # 1350 jobs they grew the sweep's main process by ~300 MB.
+            del results
             done = start + len(batch)
             elapsed = time.perf_counter() - run_started
             eta = elapsed / done * (len(pending) - done)
@@ -309,7 +310,7 @@ class TrialSweeper(BasicSweeper):
             )
         if failures:
             log.warning("rerun the same command to retry only the failed trials")
-        return returns
+        return summary
 
 
 __all__ = ["PlannedTrial", "SweepConfigError", "TrialSweeper"]
