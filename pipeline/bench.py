@@ -72,7 +72,7 @@ def _stats(values: list[float], scale: float = 1.0) -> str:
 def main(argv: list[str] | None = None) -> None:
     """Run the benchmark and print its figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--trials", type=int, default=3, help="trial indices per condition")
+    parser.add_argument("--trials", type=int, default=5, help="trial indices per condition")
     args = parser.parse_args(argv)
 
     plan_times: dict[str, list[float]] = defaultdict(list)
