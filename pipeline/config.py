@@ -362,6 +362,24 @@ def build_settings(
     loop = read_dataclass(LoopParams, config["loop"], src["loop"], "loop")
     solver = read_dataclass(SolverOptions, config["solver"], src["solver"], "solver")
 
+    if (
+        planner_config.safety == "casi"
+        and planner_config.omega_max != planner_config.omega_max_judged
+    ):
+        raise SettingsError(
+            src["planner"],
+            "planner.omega_max_judged",
+            planner_config.omega_max_judged,
+            f"a CASI planner is judged at its own Omega_max (S8): {planner_config.omega_max}",
+        )
+    if not math.isclose(world.step_duration, robot.dt):
+        raise SettingsError(
+            src["robot"],
+            "robot.dt",
+            robot.dt,
+            f"must equal the world's step (world.substeps_per_step x world.substep = "
+            f"{world.step_duration} s), or the robot would not move as the planner predicts",
+        )
     n_trials = config.get("n_trials", 30)
     trial = config.get("trial")
     if isinstance(n_trials, bool) or not isinstance(n_trials, int) or n_trials < 1:

@@ -30,7 +30,9 @@ RECORD_MODE = 0o644
 
 #: Config keys that do not change what a trial computes (where it is written, how it is
 #: launched), so they are left out of the config hash.
-BOOKKEEPING_KEYS = frozenset({"results_dir", "experiment_name", "hydra", "workers", "progress"})
+BOOKKEEPING_KEYS = frozenset(
+    {"results_dir", "experiment_name", "hydra", "workers", "progress", "n_trials"}
+)
 
 
 def trial_dir(
@@ -116,14 +118,18 @@ def read_record(directory: Path) -> dict[str, Any] | None:
     return data if isinstance(data, dict) else None
 
 
-def is_done(directory: Path, expected_hash: str) -> bool:
-    """True iff the trial has an ``ok`` record computed from the same config (resume rule)."""
+def is_done(directory: Path, expected_hash: str, with_trajectory: bool = True) -> bool:
+    """True iff the trial has an ``ok`` record computed from the same config (resume rule).
+
+    ``with_trajectory``: the trial stores its sub-step trajectory (``loop.store_trajectory``),
+    so the file must be there too.
+    """
     record = read_record(directory)
     return (
         record is not None
         and record.get("status") == STATUS_OK
         and record.get("config_hash") == expected_hash
-        and (Path(directory) / TRAJECTORY_FILE).is_file()
+        and (not with_trajectory or (Path(directory) / TRAJECTORY_FILE).is_file())
     )
 
 

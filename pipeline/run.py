@@ -37,11 +37,12 @@ def settings_from_hydra(cfg: DictConfig) -> TrialSettings:
     return build_settings(plain, group_sources(choices))
 
 
-def run_one(settings: TrialSettings) -> dict[str, Any]:
-    """Run a trial unless an ``ok`` record of the same config exists; return its summary line."""
+def run_one(settings: TrialSettings, skip_done: bool = True) -> dict[str, Any]:
+    """Run a trial unless an ``ok`` record of the same config exists (and ``skip_done``)."""
     key = settings.key
     directory = rec.trial_dir(settings.results_dir, key.env, key.human, key.planner, key.trial)
-    if rec.is_done(directory, rec.config_hash(settings.config)):
+    config_hash = rec.config_hash(settings.config)
+    if skip_done and rec.is_done(directory, config_hash, settings.loop.store_trajectory):
         return {"status": "skipped", "dir": str(directory)}
     record = execute(settings)
     out: dict[str, Any] = {"status": record["status"], "dir": str(directory)}
@@ -55,7 +56,12 @@ def run_one(settings: TrialSettings) -> dict[str, Any]:
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> dict[str, Any]:
     """Run the trial that ``cfg`` describes."""
-    result = run_one(settings_from_hydra(cfg))
+    # hydra.sweeper.skip_done=false forces a rerun of finished trials (the sweeper's option).
+    skip_done = True
+    if HydraConfig.initialized():
+        hydra_node = cast(DictConfig, HydraConfig.get())
+        skip_done = bool(OmegaConf.select(hydra_node, "sweeper.skip_done", default=True))
+    result = run_one(settings_from_hydra(cfg), skip_done)
     log.info("%s", result)
     return result
 

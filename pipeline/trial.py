@@ -317,6 +317,8 @@ def write_outcome(settings: TrialSettings, outcome: TrialOutcome) -> Path:
     directory = rec.trial_dir(settings.results_dir, key.env, key.human, key.planner, key.trial)
     if settings.loop.store_trajectory:
         rec.write_trajectory(directory, outcome.trajectory)
+    else:  # never leave an earlier run's trajectory beside this record
+        (directory / rec.TRAJECTORY_FILE).unlink(missing_ok=True)
     return rec.write_record(directory, outcome.record)
 
 
@@ -335,6 +337,7 @@ def execute(settings: TrialSettings) -> dict[str, Any]:
         record = failed_record(settings, error, started_at, time.perf_counter() - started)
         key = settings.key
         directory = rec.trial_dir(settings.results_dir, key.env, key.human, key.planner, key.trial)
+        (directory / rec.TRAJECTORY_FILE).unlink(missing_ok=True)
         rec.write_record(directory, record)
         return record
     write_outcome(settings, outcome)

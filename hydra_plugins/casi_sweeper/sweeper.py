@@ -155,7 +155,9 @@ class TrialSweeper(BasicSweeper):
             directory = rec.trial_dir(
                 settings.results_dir, key.env, key.human, key.planner, key.trial
             )
-            done = self.skip_done and rec.is_done(directory, rec.config_hash(settings.config))
+            done = self.skip_done and rec.is_done(
+                directory, rec.config_hash(settings.config), settings.loop.store_trajectory
+            )
             planned.append(PlannedTrial(tuple(job), key, directory, done))
         return planned
 

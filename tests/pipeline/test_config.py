@@ -102,3 +102,15 @@ def test_seed_is_stable_and_planner_free() -> None:
     assert trial_seed(2021, "env1", "indep", 0) == 10276596428430180292
     seeds = {trial_seed(2021, e, h, t) for e in ENVS for h in HUMANS for t in range(30)}
     assert len(seeds) == len(ENVS) * len(HUMANS) * 30
+
+
+def test_casi_is_judged_at_its_own_threshold() -> None:
+    """S8: a CASI planner's collisions are judged at its own Omega_max."""
+    with pytest.raises(SettingsError, match=r"planner\.omega_max_judged"):
+        build_settings(compose_plain(["planner=casi_06", "planner.omega_max=0.45"]))
+
+
+def test_robot_step_must_equal_world_step() -> None:
+    """S6.2, S2.4: one planning step is one environment step, or the robot drifts from its model."""
+    with pytest.raises(SettingsError, match=r"robot\.dt"):
+        build_settings(compose_plain(["robot.dt=0.5"]))

@@ -180,3 +180,26 @@ def test_results_layout(tmp_path: Path) -> None:
     assert rec.trial_dir(tmp_path, "env2", "to_robot", "ca", 7) == (
         tmp_path / "env2" / "to_robot" / "ca" / "trial_07"
     )
+
+
+def test_resume_without_stored_trajectory(settings_for: SettingsFor) -> None:
+    """With loop.store_trajectory=false a finished trial still counts as done, and no stale
+    trajectory of an earlier run is left beside its record."""
+    stored = settings_for("loop.max_steps=1")
+    execute(stored)
+    settings = settings_for("loop.max_steps=1", "loop.store_trajectory=false")
+    record = execute(settings)
+    key = settings.key
+    directory = rec.trial_dir(settings.results_dir, key.env, key.human, key.planner, key.trial)
+    assert not (directory / rec.TRAJECTORY_FILE).exists()
+    assert rec.is_done(directory, record["config_hash"], with_trajectory=False)
+    assert not rec.is_done(directory, record["config_hash"], with_trajectory=True)
+
+
+def test_run_one_skips_done_trials_unless_told(settings_for: SettingsFor) -> None:
+    from pipeline.run import run_one
+
+    settings = settings_for("loop.max_steps=1", "trial=4")
+    assert run_one(settings)["status"] == "ok"
+    assert run_one(settings)["status"] == "skipped"
+    assert run_one(settings, skip_done=False)["status"] == "ok"  # hydra.sweeper.skip_done=false
