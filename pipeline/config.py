@@ -23,7 +23,7 @@ from envs2d.behaviour import HumanBehaviour, load_behaviour
 from envs2d.dataset import DatasetParams
 from envs2d.environment import Environment, load_environment
 from envs2d.grid import Grid
-from envs2d.validation import ConfigError
+from envs2d.validation import Checker, ConfigError
 from envs2d.world import WorldParams
 from pipeline.ellipsoids import ReachabilityParams
 from pipeline.planner import PlannerSpec, RobotParams, SolverOptions
@@ -208,16 +208,11 @@ def _convert(value: Any, annotation: Any, source: str, key: str) -> Any:
         return _convert(value, inner, source, key)
     if dataclasses.is_dataclass(annotation):
         return read_dataclass(annotation, value, source, key)  # type: ignore[arg-type]
+    # Numbers are read by the same checks as the envs2d loaders (finite, never a bool).
     if annotation is float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise fail("expected a number")
-        if not math.isfinite(value):
-            raise fail("expected a finite number")
-        return float(value)
+        return Checker(source, SettingsError).real(value, key)
     if annotation is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise fail("expected an integer")
-        return value
+        return Checker(source, SettingsError).integer(value, key)
     if annotation is bool:
         if not isinstance(value, bool):
             raise fail("expected true or false")
