@@ -1,4 +1,4 @@
-"""The simulated world of the 2D benchmark (SPEC S1, S2): grid, MDP, behaviours, pymunk world.
+"""The simulated world of the 2D benchmark (S1, S2): grid, MDP, behaviours, pymunk world.
 
 It imports neither CasADi nor Hydra nor the pipeline, and is usable without a planner.
 

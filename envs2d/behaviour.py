@@ -1,4 +1,4 @@
-"""Human behaviours as weighted cost terms of the human's trajectory QP (SPEC S1.3, S2.3, S9).
+"""Human behaviours as weighted cost terms of the human's trajectory QP (S1.3, S2.3, S9).
 
 A behaviour is data: a new one is a new YAML file under ``conf/human/`` listing cost terms, turned
 into a :class:`HumanBehaviour` by :func:`load_behaviour`, with no code change (S9). Every term is
@@ -47,14 +47,14 @@ _TERM_KEYS = ("kind", "weight")
 
 
 class BehaviourError(ConfigError):
-    """A behaviour mapping is malformed or its cost is not strictly convex (SPEC S1.3).
+    """A behaviour mapping is malformed or its cost is not strictly convex (S1.3).
 
     The message names the source file, the key path (e.g. ``terms[2].weight``) and the value.
     """
 
 
 class TermKind(StrEnum):
-    """The kinds of cost term a behaviour may combine (SPEC S1.3, S2.3)."""
+    """The kinds of cost term a behaviour may combine (S1.3, S2.3)."""
 
     TRACKING = "tracking"
     """``w * sum_k ||r(kD) - p_k||^2``: follow the MDP reference trajectory (S2.2)."""
@@ -73,7 +73,7 @@ _NON_NEGATIVE_KINDS = frozenset(
 
 @dataclass(frozen=True)
 class CostTerm:
-    """One weighted term of the human's trajectory cost (SPEC S1.3)."""
+    """One weighted term of the human's trajectory cost (S1.3)."""
 
     kind: TermKind
     weight: float
@@ -81,7 +81,7 @@ class CostTerm:
 
 @dataclass(frozen=True)
 class CostWeights:
-    """The summed weight of each kind of term, as the QP uses them (SPEC S2.3)."""
+    """The summed weight of each kind of term, as the QP uses them (S2.3)."""
 
     tracking: float
     robot_distance: float
@@ -96,7 +96,7 @@ class CostWeights:
 
 @dataclass(frozen=True)
 class HumanBehaviour:
-    """A human behaviour: a name, the paper's label and its cost terms (SPEC S1.3).
+    """A human behaviour: a name, the paper's label and its cost terms (S1.3).
 
     Build it with :func:`load_behaviour`, which checks strict convexity.
     """
@@ -120,7 +120,7 @@ class HumanBehaviour:
 
 
 def load_behaviour(mapping: Mapping[str, Any], source: str) -> HumanBehaviour:
-    """Validate a plain mapping and build a :class:`HumanBehaviour` (SPEC S1.3, S9).
+    """Validate a plain mapping and build a :class:`HumanBehaviour` (S1.3, S9).
 
     Expected keys: ``name`` (str), ``label`` (str), ``terms`` (a non-empty list of
     ``{kind: <TermKind>, weight: <number>}``) and optionally ``description`` (str).

@@ -1,4 +1,4 @@
-"""The initial, non-interactive dataset collected before every trial (SPEC S2.5)."""
+"""The initial, non-interactive dataset collected before every trial (S2.5)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from envs2d.world import World, WorldParams
 
 @dataclass(frozen=True)
 class DatasetParams:
-    """How the initial dataset is collected (SPEC S2.5)."""
+    """How the initial dataset is collected (S2.5)."""
 
     starts: tuple[tuple[float, float], ...] = ((0.3, 0.0), (0.25, 0.0), (0.35, 0.0))
     """Human start position of each rollout, at zero velocity, in m (S2.5)."""
@@ -38,7 +38,7 @@ class DatasetParams:
 
 
 class InitialDataset(NamedTuple):
-    """Input-output pairs of the human's 1-s transitions (SPEC S2.5).
+    """Input-output pairs of the human's 1-s transitions (S2.5).
 
     Unpacks as ``Z, Y = initial_dataset(...)``.
     """
@@ -57,7 +57,7 @@ def initial_dataset(
     world_params: WorldParams | None = None,
     policy: Policy | None = None,
 ) -> InitialDataset:
-    """Collect the initial dataset with the robot held still (SPEC S2.5).
+    """Collect the initial dataset with the robot held still (S2.5).
 
     One world is reset for each rollout in turn, and all noise comes from ``rng`` in that order.
 

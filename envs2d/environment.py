@@ -1,6 +1,6 @@
-"""An environment: one box obstacle in the cell grid, the human's start and goal (SPEC S1.2).
+"""An environment: one box obstacle in the cell grid, the human's start and goal (S1.2).
 
-An environment is data: a new one is a new YAML file under ``conf/env/`` (SPEC S9), turned into
+An environment is data: a new one is a new YAML file under ``conf/env/`` (S9), turned into
 an :class:`Environment` by :func:`load_environment`.
 """
 
@@ -43,7 +43,7 @@ class ObstacleBox:
 
 @dataclass(frozen=True)
 class Environment:
-    """One environment of the benchmark (SPEC S1.2).
+    """One environment of the benchmark (S1.2).
 
     Attributes
     ----------
@@ -89,7 +89,7 @@ class Environment:
 def load_environment(
     mapping: Mapping[str, Any], source: str, grid: Grid | None = None
 ) -> Environment:
-    """Validate a plain mapping and build an :class:`Environment` (SPEC S1.2, S9).
+    """Validate a plain mapping and build an :class:`Environment` (S1.2, S9).
 
     Expected keys: ``name`` (str), ``obstacle: {ix: [lo, hi], iy: [lo, hi]}`` (inclusive cell
     indices), ``human_start: [x, y]`` (m) and ``human_goal_cell: [ix, iy]``.

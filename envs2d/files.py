@@ -28,10 +28,10 @@ def read_yaml(path: str | Path) -> Any:
 
 
 def load_environment_file(path: str | Path) -> Environment:
-    """Read and validate an environment file such as ``conf/env/env1.yaml`` (SPEC S1.2)."""
+    """Read and validate an environment file such as ``conf/env/env1.yaml`` (S1.2)."""
     return load_environment(read_yaml(path), str(path))
 
 
 def load_behaviour_file(path: str | Path) -> HumanBehaviour:
-    """Read and validate a behaviour file such as ``conf/human/indep.yaml`` (SPEC S1.3)."""
+    """Read and validate a behaviour file such as ``conf/human/indep.yaml`` (S1.3)."""
     return load_behaviour(read_yaml(path), str(path))

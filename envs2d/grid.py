@@ -1,4 +1,4 @@
-"""The human's 15 x 15 cell grid world (SPEC S1.1).
+"""The human's 15 x 15 cell grid world (S1.1).
 
 A cell is an integer pair ``(ix, iy)``; a continuous position is an array ``[x, y]`` in metres.
 """
@@ -19,7 +19,7 @@ FloatArray = npt.NDArray[np.float64]
 
 @dataclass(frozen=True)
 class GridParams:
-    """Geometry of the cell grid (SPEC S1.1)."""
+    """Geometry of the cell grid (S1.1)."""
 
     n_cells: int = 15
     """Cells per axis (S1.1: 15 x 15)."""
@@ -40,7 +40,7 @@ class GridParams:
 
 @dataclass(frozen=True)
 class Grid:
-    """The square cell grid shared by every environment (SPEC S1.1).
+    """The square cell grid shared by every environment (S1.1).
 
     Parameters
     ----------

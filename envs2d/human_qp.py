@@ -1,4 +1,4 @@
-"""The human's trajectory optimisation of one environment step, solved exactly (SPEC S2.3).
+"""The human's trajectory optimisation of one environment step, solved exactly (S2.3).
 
 Variables ``p_k, v_k, u_k`` (k = 1..N) with fixed ``p_0, v_0``, semi-implicit Euler dynamics
 ``v_k = v_{k-1} + D u_k / mH``, ``p_k = p_{k-1} + D v_k`` and terminal rest ``v_N = 0``. The
@@ -29,7 +29,7 @@ class HumanQPError(RuntimeError):
 
 @dataclass(frozen=True)
 class HumanQPParams:
-    """Discretisation of the human's QP (SPEC S2.3)."""
+    """Discretisation of the human's QP (S2.3)."""
 
     step: float = 0.1
     """``D``: time step of the QP and duration of one piecewise-constant control, in s (S2.3)."""
@@ -63,7 +63,7 @@ class HumanQPParams:
 
 @dataclass(frozen=True)
 class HumanPlan:
-    """The exact solution of the human's QP (SPEC S2.3).
+    """The exact solution of the human's QP (S2.3).
 
     Attributes
     ----------
@@ -95,7 +95,7 @@ class HumanPlan:
 
 @lru_cache(maxsize=64)
 def dynamics_matrices(horizon: int, step: float, mass: float) -> tuple[FloatArray, FloatArray]:
-    """The matrices ``G`` and ``H`` mapping controls to positions and velocities (SPEC S2.3).
+    """The matrices ``G`` and ``H`` mapping controls to positions and velocities (S2.3).
 
     Parameters
     ----------
@@ -128,7 +128,7 @@ def solve_human_qp(
     mass: float,
     params: HumanQPParams | None = None,
 ) -> HumanPlan:
-    """Solve the human's QP of one environment step exactly (SPEC S2.3).
+    """Solve the human's QP of one environment step exactly (S2.3).
 
     Cost ``W_T sum ||r(kD) - p_k||^2 + W_R sum ||pR - p_k||^2 + W_u sum ||u_k||^2
     + W_v sum ||v_k||^2`` subject to the dynamics and ``v_N = 0``.

@@ -1,4 +1,4 @@
-"""The human's grid MDP and its value-iteration policy (SPEC S1.1, S2.1).
+"""The human's grid MDP and its value-iteration policy (S1.1, S2.1).
 
 States are the cells of the grid, actions the nine king moves of S1.1, transitions deterministic
 with each axis clamped to the grid. Value iteration runs with discount 1 from ``V = 0`` and the
@@ -32,7 +32,7 @@ ACTIONS: tuple[tuple[int, int], ...] = (
 
 @dataclass(frozen=True)
 class MDPParams:
-    """Rewards and stopping rule of the value iteration (SPEC S1.1, S2.1)."""
+    """Rewards and stopping rule of the value iteration (S1.1, S2.1)."""
 
     step_reward: float = -1.0
     """Reward of every cell (S1.1: the ``-1`` of ``R(s)``)."""
@@ -48,7 +48,7 @@ class MDPParams:
 
 @dataclass(frozen=True)
 class Policy:
-    """The deterministic MDP policy of one environment (SPEC S2.1).
+    """The deterministic MDP policy of one environment (S2.1).
 
     Attributes
     ----------
@@ -99,7 +99,7 @@ def _clamped_move(cell: Cell, move: tuple[int, int], n_cells: int) -> Cell:
 
 
 def rewards(grid: Grid, environment: Environment, params: MDPParams) -> npt.NDArray[np.float64]:
-    """Cell rewards ``R[ix, iy] = -1 + 1[goal] - 10[obstacle]`` (SPEC S1.1)."""
+    """Cell rewards ``R[ix, iy] = -1 + 1[goal] - 10[obstacle]`` (S1.1)."""
     reward = np.full((grid.n_cells, grid.n_cells), params.step_reward)
     reward[environment.human_goal_cell] += params.goal_bonus
     reward[environment.obstacle_mask(grid)] += params.obstacle_penalty
@@ -107,7 +107,7 @@ def rewards(grid: Grid, environment: Environment, params: MDPParams) -> npt.NDAr
 
 
 def solve_policy(grid: Grid, environment: Environment, params: MDPParams | None = None) -> Policy:
-    """Run value iteration with discount 1 and first-wins tie-break (SPEC S2.1).
+    """Run value iteration with discount 1 and first-wins tie-break (S2.1).
 
     Each sweep computes ``Q(s, a) = R(s) + V(next(s, a))`` and ``V = max_a Q`` from ``V = 0``,
     until ``max(dV) - min(dV) < tolerance``. The policy is the first maximal action of the last

@@ -1,4 +1,4 @@
-"""The reference trajectory the human tracks during one environment step (SPEC S2.2)."""
+"""The reference trajectory the human tracks during one environment step (S2.2)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from envs2d.mdp import Policy
 
 @dataclass(frozen=True)
 class ReferenceParams:
-    """Timing of the reference trajectory (SPEC S2.2)."""
+    """Timing of the reference trajectory (S2.2)."""
 
     seconds_per_cell: float = 0.5
     """Time between consecutive cells (S2.2: 0.1 m/s straight, 0.14 m/s diagonal)."""
@@ -31,7 +31,7 @@ class ReferenceParams:
 
 @dataclass(frozen=True)
 class Reference:
-    """The reference ``r(t)`` on ``[0, duration]`` (SPEC S2.2).
+    """The reference ``r(t)`` on ``[0, duration]`` (S2.2).
 
     Attributes
     ----------
@@ -74,7 +74,7 @@ def reference_cells(policy: Policy, start: Cell, min_cells: int) -> list[Cell]:
 def reference_trajectory(
     policy: Policy, position: npt.ArrayLike, params: ReferenceParams | None = None
 ) -> Reference:
-    """Build the reference of one environment step from the human's position (SPEC S2.2).
+    """Build the reference of one environment step from the human's position (S2.2).
 
     Parameters
     ----------

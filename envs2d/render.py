@@ -1,4 +1,4 @@
-"""Draw environments with their MDP policy and simulated human rollouts (SPEC S1.2, S2).
+"""Draw environments with their MDP policy and simulated human rollouts (S1.2, S2).
 
 Usage::
 

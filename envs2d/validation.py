@@ -2,7 +2,7 @@
 
 The loaders of :mod:`envs2d.environment` and :mod:`envs2d.behaviour` take a plain mapping (what a
 YAML file or the Hydra layer holds) and a ``source`` string naming where it came from, and reject
-anything malformed before a simulation runs (SPEC S9).
+anything malformed before a simulation runs (S9).
 """
 
 from __future__ import annotations

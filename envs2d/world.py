@@ -1,4 +1,4 @@
-"""The continuous pymunk world of one trial: obstacle, walls, human and robot (SPEC S2.4).
+"""The continuous pymunk world of one trial: obstacle, walls, human and robot (S2.4).
 
 One call of :meth:`World.step` is one 1-s environment step: the human's reference (S2.2) and QP
 (S2.3) from the state at the start of the step, then ``S = 100`` physics sub-steps.
@@ -59,7 +59,7 @@ _STATIC_QUERY_FILTER = pymunk.ShapeFilter(categories=_HUMAN_CATEGORY, mask=_STAT
 
 @dataclass(frozen=True)
 class WorldParams:
-    """Every number of the simulated world (SPEC S1.1, S2.1 - S2.4)."""
+    """Every number of the simulated world (S1.1, S2.1 - S2.4)."""
 
     grid: GridParams = field(default_factory=GridParams)
     """The cell grid and hence the hard box (S1.1)."""
@@ -137,7 +137,7 @@ class WorldState:
 
 @dataclass(frozen=True)
 class StepTrajectory:
-    """The sub-step trajectory of one environment step (SPEC S2.4, S8).
+    """The sub-step trajectory of one environment step (S2.4, S8).
 
     Index 0 is the state at the start of the step, index ``i`` (1..S) the state after sub-step
     ``i``. Safety (S8) is judged on indices 1..S.
@@ -167,7 +167,7 @@ class StepTrajectory:
 
 
 class World:
-    """The pymunk world of one trial (SPEC S2.4).
+    """The pymunk world of one trial (S2.4).
 
     Parameters
     ----------
@@ -178,7 +178,7 @@ class World:
     rng : numpy.random.Generator
         Source of every noise draw; the world never touches a global RNG (S1.5).
     params : WorldParams, optional
-        Every number of the world; the values of the SPEC if omitted.
+        Every number of the world; the values of docs/method.md if omitted.
     policy : Policy, optional
         A policy already solved for ``environment`` on ``params.grid``; solved here if omitted.
 
@@ -219,7 +219,7 @@ class World:
         robot_position: npt.ArrayLike,
         robot_velocity: npt.ArrayLike,
     ) -> None:
-        """Build a fresh space and place both agents (SPEC S2.4, S2.5).
+        """Build a fresh space and place both agents (S2.4, S2.5).
 
         Parameters
         ----------
@@ -322,7 +322,7 @@ class World:
     # one environment step
 
     def step(self, robot_velocity: npt.ArrayLike) -> StepTrajectory:
-        """Advance the world by one environment step (SPEC S2.2 - S2.4).
+        """Advance the world by one environment step (S2.2 - S2.4).
 
         Parameters
         ----------

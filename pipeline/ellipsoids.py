@@ -1,4 +1,4 @@
-"""Ellipsoidal reachability of the human's future positions and velocities (SPEC S4).
+"""Ellipsoidal reachability of the human's future positions and velocities (S4).
 
 An ellipsoid is ``E(c, Q) = {x : (x - c)^T Q^-1 (x - c) <= 1}`` in 2-D (paper Sec. IV-B,
 App. C-A). Every function here is written once, in CasADi operations, and is evaluated two ways:
@@ -36,7 +36,7 @@ Expr = Any
 #: array, or a nested sequence of floats.
 ArrayLike = Any
 
-#: Dimension of the human's position and velocity (2-D benchmark, SPEC S1).
+#: Dimension of the human's position and velocity (2-D benchmark, S1).
 DIM = 2
 
 #: Guard added to both traces in the Minkowski weight ``p = sqrt(tr Q1 / tr Q2)`` (units m^2 for
@@ -62,7 +62,7 @@ EIGEN_SMOOTHING = 1e-12
 
 @dataclass(frozen=True)
 class ReachabilityParams:
-    """Parameters of the ellipsoidal multi-step prediction (SPEC S3, S4).
+    """Parameters of the ellipsoidal multi-step prediction (S3, S4).
 
     Attributes
     ----------

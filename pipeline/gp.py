@@ -1,4 +1,4 @@
-"""Exact Gaussian-process model of the human's one-step displacement (SPEC S3), numpy/scipy only.
+"""Exact Gaussian-process model of the human's one-step displacement (S3), numpy/scipy only.
 
 Two independent exact GPs, one per output axis, over the 4-D input ``z = [pH, pR]``: zero prior
 mean, ARD squared-exponential kernel
@@ -47,7 +47,7 @@ INITIAL_LENGTHSCALE = 1.0
 INITIAL_NOISE_VARIANCE = 1.0
 NOISE_JITTER = 1e-5
 
-# Not in the SPEC: the latent variance k(z,z) - k^T (K + sI)^-1 k can come out slightly negative
+# Not in S3: the latent variance k(z,z) - k^T (K + sI)^-1 k can come out slightly negative
 # by round-off; it is clamped to this floor before the square root, here and in pipeline.gp_casadi
 # (same constant), so sigma is finite and has a finite derivative everywhere. It is far below any
 # variance that occurs in practice (the latent variance at a training point is of the order of

@@ -13,7 +13,7 @@ at 8 variables. Their bounds become named linear constraints.
 
 Two constraint vectors, one feasible set
 ----------------------------------------
-The *named* constraints are the SPEC's own quantities (S5, S6.1: ``ca[t=..]``, ``si[t=..,i=..]``
+The *named* constraints are the method's own quantities (S5, S6.1: ``ca[t=..]``, ``si[t=..,i=..]``
 as ``C_SI - max(theta1 C_CA, theta2 C_CA)``, ``workspace[..]`` ...). Feasibility is always judged
 on them, re-evaluated numerically (S6.1). The vector IPOPT sees is an equivalent reformulation,
 chosen for speed (measured on 72 closed-loop problems, see ``pipeline.bench``):
@@ -25,7 +25,7 @@ chosen for speed (measured on 72 closed-loop problems, see ``pipeline.bench``):
 * The surrogate ``C_SI_i <= max(theta1 C_CA, theta2 C_CA)`` (S5) is passed to IPOPT as
   ``min(C_SI_i / theta1, C_SI_i / theta2) - C_CA <= 0``, which has exactly the same zero
   sub-level set for ``theta1, theta2 > 0`` (case split on the sign of ``C_SI_i``, see
-  :func:`surrogate_nlp_rows`). The SPEC form carries ``theta2 C_CA`` of order 1e4 (``C_CA`` is
+  :func:`surrogate_nlp_rows`). The S5 form carries ``theta2 C_CA`` of order 1e4 (``C_CA`` is
   ~1-100 when the robot is far from a small ellipsoid), i.e. slack values of 1e4, primal steps
   ``||d||`` of 1e2-1e4 and dual infeasibilities of 1e5 in the first iterations, and its kink
   sits at ``C_CA = 0``, exactly where CASI plans go (into an ellipsoid). The equivalent form is
@@ -267,13 +267,13 @@ def surrogate_nlp_rows(si_values: Any, ca_value: Any, theta1: float, theta2: flo
     ``C_SI <= max(theta1 C_CA, theta2 C_CA)`` holds iff
     ``min(C_SI / theta1, C_SI / theta2) - C_CA <= 0`` (``0 < theta1 <= theta2``):
 
-    * ``C_SI >= 0``: the SPEC form needs ``C_CA >= 0`` and ``C_SI <= theta2 C_CA``, i.e.
+    * ``C_SI >= 0``: the S5 form needs ``C_CA >= 0`` and ``C_SI <= theta2 C_CA``, i.e.
       ``C_CA >= C_SI / theta2``, which is the min (``C_SI / theta2 <= C_SI / theta1``) and
       itself implies ``C_CA >= 0``;
-    * ``C_SI < 0``: the SPEC form holds for every ``C_CA >= 0`` and, for ``C_CA < 0``, iff
+    * ``C_SI < 0``: the S5 form holds for every ``C_CA >= 0`` and, for ``C_CA < 0``, iff
       ``C_SI <= theta1 C_CA``, i.e. ``C_CA >= C_SI / theta1``; the min is ``C_SI / theta1 < 0``.
 
-    With a zero slope the quotient is undefined, and the SPEC form is returned unchanged.
+    With a zero slope the quotient is undefined, and the S5 form is returned unchanged.
 
     Parameters
     ----------
@@ -306,7 +306,7 @@ class Planner:
     Building takes a fraction of a second; :attr:`build_time` records it. Constraint names
     follow ``kind[t=..,i=..]`` so a violated constraint is reported by name (S6.1). The NLP
     given to IPOPT is the equivalent reformulation described in the module docstring;
-    :attr:`constraint_names` name the SPEC's constraints, on which feasibility is judged.
+    :attr:`constraint_names` name the constraints of S5, S6.1, on which feasibility is judged.
     """
 
     def __init__(self, spec: PlannerSpec) -> None:
@@ -475,7 +475,7 @@ class Planner:
         """Paper (b) and the CA / CASI constraints; ``nlp_form`` selects IPOPT's equivalent rows.
 
         In the NLP form the ``workspace[t=1,..]`` rows (constant in ``x``) are left out and the
-        surrogate is :func:`surrogate_nlp_rows`; otherwise every row is the SPEC's quantity.
+        surrogate is :func:`surrogate_nlp_rows`; otherwise every row is the method's quantity.
         """
         spec = self.spec
         lo, hi = spec.robot.human_workspace
@@ -624,7 +624,7 @@ class Planner:
         )
 
     def _violations(self, scaled: np.ndarray, parameters: ca.DM) -> tuple[tuple[str, ...], float]:
-        """Re-evaluate every SPEC constraint at ``x``; names of those off by more than the tol."""
+        """Re-evaluate every named constraint (S6.1) at ``x``; names of those off by > the tol."""
         tol = self.spec.solver.feasibility_tol
         g = np.asarray(self._g_function(scaled, parameters), dtype=float).ravel()
         excess = np.maximum(self._lbg - g, g - self._ubg)

@@ -1,4 +1,4 @@
-"""Safety quantities: impact potential, CA, SI and the CASI surrogate constraints (SPEC S5).
+"""Safety quantities: impact potential, CA, SI and the CASI surrogate constraints (S5).
 
 Paper Sec. III-A, V-A, App. D. Like :mod:`pipeline.ellipsoids`, every function is one CasADi
 formulation evaluated on symbols (``SX``/``MX``, for the NLP of S6) or on numbers (converted to
@@ -44,7 +44,7 @@ THETA2 = 1000.0
 
 @dataclass(frozen=True)
 class SafetyParams:
-    """Parameters of the safety constraints of one planner (SPEC S1.4, S5).
+    """Parameters of the safety constraints of one planner (S1.4, S5).
 
     Attributes
     ----------

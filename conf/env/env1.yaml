@@ -1,4 +1,4 @@
-# Environment env1 of the benchmark (SPEC S1.2). Loaded by envs2d.environment.load_environment.
+# Environment env1 of the benchmark (S1.2). Loaded by envs2d.environment.load_environment.
 name: env1
 # One box obstacle of 40 cells: inclusive cell-index ranges (S1.2); covers [-0.025, 0.475] x [0.175, 0.375] m.
 obstacle:

@@ -1,4 +1,4 @@
-# Environment env2 of the benchmark (SPEC S1.2). Loaded by envs2d.environment.load_environment.
+# Environment env2 of the benchmark (S1.2). Loaded by envs2d.environment.load_environment.
 name: env2
 # One box obstacle of 40 cells: inclusive cell-index ranges (S1.2); covers [0.175, 0.575] x [0.025, 0.275] m.
 obstacle:

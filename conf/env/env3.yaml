@@ -1,4 +1,4 @@
-# Environment env3 of the benchmark (SPEC S1.2). Loaded by envs2d.environment.load_environment.
+# Environment env3 of the benchmark (S1.2). Loaded by envs2d.environment.load_environment.
 name: env3
 # One box obstacle of 40 cells: inclusive cell-index ranges (S1.2); covers [-0.125, 0.375] x [0.175, 0.375] m.
 obstacle:

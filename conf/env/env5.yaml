@@ -1,4 +1,4 @@
-# Environment env5 of the benchmark (SPEC S1.2). Loaded by envs2d.environment.load_environment.
+# Environment env5 of the benchmark (S1.2). Loaded by envs2d.environment.load_environment.
 name: env5
 # One box obstacle of 40 cells: inclusive cell-index ranges (S1.2); covers [0.025, 0.525] x [0.275, 0.475] m.
 obstacle:

@@ -1,4 +1,4 @@
-# Human behaviour H-Away-R (SPEC S1.3): tracks the MDP path and is pushed away from the robot.
+# Human behaviour H-Away-R (S1.3): tracks the MDP path and is pushed away from the robot.
 # Loaded by envs2d.behaviour.load_behaviour; each term is a weighted sum over the QP horizon (S2.3).
 # Strict convexity needs tracking + robot_distance > 0 (S1.3), here 1.0 - 0.1 = 0.9.
 name: away_robot

@@ -1,4 +1,4 @@
-# Human behaviour H-Indep-R (SPEC S1.3): tracks the MDP path, ignores the robot.
+# Human behaviour H-Indep-R (S1.3): tracks the MDP path, ignores the robot.
 # Loaded by envs2d.behaviour.load_behaviour; each term is a weighted sum over the QP horizon (S2.3).
 name: indep
 label: H-Indep-R

@@ -1,4 +1,4 @@
-# Human behaviour H-To-R (SPEC S1.3): tracks the MDP path and is drawn toward the robot.
+# Human behaviour H-To-R (S1.3): tracks the MDP path and is drawn toward the robot.
 # Loaded by envs2d.behaviour.load_behaviour; each term is a weighted sum over the QP horizon (S2.3).
 name: to_robot
 label: H-To-R

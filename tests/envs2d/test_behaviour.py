@@ -1,4 +1,4 @@
-"""Behaviours as weighted cost terms and their validation (SPEC S1.3, S9)."""
+"""Behaviours as weighted cost terms and their validation (S1.3, S9)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The initial dataset (SPEC S2.5)."""
+"""The initial dataset (S2.5)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Environments and their loader (SPEC S1.2, S9)."""
+"""Environments and their loader (S1.2, S9)."""
 
 from __future__ import annotations
 

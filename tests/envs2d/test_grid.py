@@ -1,4 +1,4 @@
-"""The cell grid (SPEC S1.1)."""
+"""The cell grid (S1.1)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The human's QP, solved exactly (SPEC S2.3)."""
+"""The human's QP, solved exactly (S2.3)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Value iteration and the policy's test vectors (SPEC S2.1)."""
+"""Value iteration and the policy's test vectors (S2.1)."""
 
 from __future__ import annotations
 

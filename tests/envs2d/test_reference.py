@@ -1,4 +1,4 @@
-"""The reference trajectory (SPEC S2.2)."""
+"""The reference trajectory (S2.2)."""
 
 from __future__ import annotations
 

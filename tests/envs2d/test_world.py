@@ -1,4 +1,4 @@
-"""The pymunk world (SPEC S2.4): containment, noise, goal reaching, behaviours, determinism,
+"""The pymunk world (S2.4): containment, noise, goal reaching, behaviours, determinism,
 robot-human contact."""
 
 from __future__ import annotations

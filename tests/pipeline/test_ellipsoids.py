@@ -1,4 +1,4 @@
-"""Property tests of the ellipsoidal reachability (SPEC S4)."""
+"""Property tests of the ellipsoidal reachability (S4)."""
 
 from __future__ import annotations
 
@@ -72,7 +72,7 @@ def support_point(centre: np.ndarray, shape: np.ndarray, direction: np.ndarray) 
 
 
 def random_params(rng: np.random.Generator) -> ReachabilityParams:
-    """SPEC defaults half of the time, otherwise stressed constants (soundness must not depend
+    """The defaults (S4) half of the time, otherwise stressed constants (soundness must not depend
     on their values)."""
     if rng.uniform() < 0.5:
         return ReachabilityParams()

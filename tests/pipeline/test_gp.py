@@ -1,4 +1,4 @@
-"""Tests of the numpy exact GP (SPEC S3) against scikit-learn and finite differences."""
+"""Tests of the numpy exact GP (S3) against scikit-learn and finite differences."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Tests of the CasADi GP (SPEC S3): same posterior as the numpy GP, data as NLP parameters."""
+"""Tests of the CasADi GP (S3): same posterior as the numpy GP, data as NLP parameters."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Property tests of the safety quantities (SPEC S5, paper Eq. 4, 9-12, Lemma 2)."""
+"""Property tests of the safety quantities (S5, paper Eq. 4, 9-12, Lemma 2)."""
 
 from __future__ import annotations
 

@@ -1,0 +1,117 @@
+"""The repository's documents: self-contained, and every section citation ("S4") resolves.
+
+Code comments, configs and docs cite the sections of ``docs/method.md`` by their labels
+(``S2.4``, ``S7.2``, ``S11.5``). These tests read the tracked files (``git ls-files``), so they
+check exactly what a fresh clone holds.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+METHOD = REPO / "docs" / "method.md"
+#: Files whose text may cite sections (source, configs, docs).
+CITING_SUFFIXES = (".py", ".md", ".yaml", ".yml", ".toml", ".cfg", "Makefile")
+#: A citation: S, a section number, optionally a sub-section ("S4", "S2.4", "S11.7").
+CITATION = re.compile(r"\bS(\d{1,2})(?:\.(\d{1,2}))?\b")
+#: Where docs/method.md defines a label: a heading ("## S4.", "### S2.4 ...") or a bold label.
+LABEL = re.compile(r"^#{2,3} (S\d{1,2}(?:\.\d{1,2})?)\b|\*\*(S\d{1,2}(?:\.\d{1,2})?)\*\*", re.M)
+
+
+def tracked_files() -> list[Path]:
+    """The files of the repository as a fresh clone has them."""
+    try:
+        out = subprocess.run(
+            ["git", "ls-files"], cwd=REPO, capture_output=True, text=True, check=True
+        ).stdout
+    except (OSError, subprocess.CalledProcessError):
+        pytest.skip("not a git checkout")
+    return [REPO / line for line in out.splitlines() if (REPO / line).is_file()]
+
+
+def text_of(path: Path) -> str | None:
+    """The file's text, or None for binary files."""
+    data = path.read_bytes()
+    if b"\0" in data[:4096]:
+        return None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        return None
+
+
+def method_labels() -> set[str]:
+    """Every section label docs/method.md defines."""
+    return {a or b for a, b in LABEL.findall(METHOD.read_text(encoding="utf-8"))}
+
+
+def test_no_file_refers_to_the_steering_repository() -> None:
+    forbidden = "../" + "shared"  # spelled in two parts so this file does not match itself
+    offenders = [
+        str(path.relative_to(REPO))
+        for path in tracked_files()
+        if (text := text_of(path)) is not None and forbidden in text
+    ]
+    assert offenders == []
+
+
+def test_method_defines_every_top_level_section() -> None:
+    labels = method_labels()
+    assert {f"S{k}" for k in range(1, 13)} <= labels
+
+
+def test_every_section_citation_points_into_method_md() -> None:
+    labels = method_labels()
+    unresolved: list[str] = []
+    for path in tracked_files():
+        if not path.name.endswith(CITING_SUFFIXES) or path.is_relative_to(REPO / "results"):
+            continue
+        text = text_of(path)
+        if text is None:
+            continue
+        for number, line in enumerate(text.splitlines(), start=1):
+            for match in CITATION.finditer(line):
+                if match.group(0) not in labels:
+                    unresolved.append(f"{path.relative_to(REPO)}:{number}: {match.group(0)}")
+    assert unresolved == []
+
+
+def test_readme_defines_the_metrics_where_they_are_first_used() -> None:
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    for term, definition in (
+        ("#Itr", "50 when"),
+        ("PlanTime", "wall time"),
+        ("Omega", "Omega = (2/3)"),
+        ("E_p^t", "around the human's position"),
+        ("C_CA", "normalised squared distance"),
+        ("theta1", "theta1 = 0.01"),
+        ("r_rb", "rank-biserial"),
+    ):
+        first = readme.index(term)
+        where = readme.index(definition)
+        # The definition stands in the same paragraph as the first use, or before it.
+        assert where < first + 600, f"{term} used at {first}, defined at {where}"
+
+
+def test_readme_lists_the_docs_and_says_obstacles_constrain_only_the_human() -> None:
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    for doc in sorted((REPO / "docs").glob("*.md")):
+        assert f"docs/{doc.name}" in readme
+    assert "obstacle constrains only the human" in readme
+
+
+def test_cluster_doc_never_tells_users_to_run_ray_stop() -> None:
+    text = (REPO / "docs" / "cluster.md").read_text(encoding="utf-8")
+    commands = [
+        line.strip()
+        for block in re.findall(r"```bash\n(.*?)```", text, re.S)
+        for line in block.splitlines()
+    ]
+    assert not [c for c in commands if re.match(r"(\S*/)?ray stop\b", c)]
+    bare = [c for c in commands if re.search(r"(^|[\s=(])(python|ray|pip)\s", c)]
+    assert bare == [], "commands should run the project's .venv/bin/... as the README does"
