@@ -28,9 +28,17 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
-from analysis.audit import EXIT_DISAGREEMENT, EXIT_INPUT, EXIT_OK, audit_records, write_audit
+from analysis.audit import (
+    EXIT_DISAGREEMENT,
+    EXIT_INPUT,
+    EXIT_OK,
+    AuditResult,
+    audit_records,
+    write_audit,
+)
 from analysis.claims import evaluate_claims, write_claims
 from analysis.collect import (
     Collection,
@@ -44,7 +52,10 @@ from analysis.figures import (
     choose_snapshot,
     fig4_snapshot,
     fig6_itr,
+    fig_impact_potential,
     fig_itr_distribution,
+    fig_plan_time,
+    fig_safe_collisions,
     save_figure,
 )
 from analysis.records import GridKey
@@ -176,6 +187,14 @@ def tests_frame(
     return frame[first + [c for c in frame.columns if c not in first]]
 
 
+def impact_potentials(audit: AuditResult) -> dict[str, np.ndarray]:
+    """Planner -> the largest impact potential of each of its recomputed collisions (S8)."""
+    out: dict[str, list[float]] = {}
+    for event in audit.events:
+        out.setdefault(event.key.planner, []).append(event.max_impact_potential)
+    return {planner: np.asarray(values, dtype=float) for planner, values in out.items()}
+
+
 def mixed_message(collection: Collection) -> str:
     """Error text naming the files of every mixed-provenance finding."""
     parts = ["records of mixed provenance (pass --allow-mixed to analyse them anyway):"]
@@ -223,6 +242,21 @@ def run(args: argparse.Namespace, command: str) -> int:
             out_dir,
             "fig_itr_distribution",
         ),
+        *save_figure(
+            fig_safe_collisions(trials, layout.planners, layout.conditions, note),
+            out_dir,
+            "fig_safecoll",
+        ),
+        *save_figure(
+            fig_plan_time(trials, layout.planners, layout.conditions, note),
+            out_dir,
+            "fig_plantime",
+        ),
+        *save_figure(
+            fig_impact_potential(impact_potentials(audit), layout.planners, note),
+            out_dir,
+            "fig_impact_potential",
+        ),
     ]
     snapshot = choose_snapshot(collection, casi=args.fig4_casi, requested=args.fig4)
     notes: list[str] = []
@@ -254,6 +288,7 @@ def run(args: argparse.Namespace, command: str) -> int:
         command=command,
         allow_mixed=args.allow_mixed,
         arguments=tuple(option_arguments(args)),
+        figure_planners=tuple(layout.planners),
     )
     report = write_report(render_report(inputs), out_dir)
     write_analysis_run(analysis_run(inputs), out_dir)

@@ -15,8 +15,13 @@ The comparison with what the trial wrote always uses the record's own ``omega_ma
 
 Usage::
 
-    python -m analysis.audit DIR [--out DIR/report] [--omega-max X] [--fail-on-unsafe]
+    python -m analysis.audit DIR [--out REPORT_DIR] [--omega-max X] [--fail-on-unsafe]
                                  [--skip-unreadable]
+
+Without ``--out`` it only prints (totals per planner and the collisions above the listing
+threshold) and writes no file, so it can be pointed at committed records without touching the
+working tree; with ``--out`` it also writes audit_collisions.csv, audit_summary.csv and
+audit_disagreements.csv there.
 
 Exit status: 0 all consistent; 1 a disagreement with the trials' counts (or, with
 ``--fail-on-unsafe``, an unsafe collision); 2 unusable input (no records, unreadable records).
@@ -584,6 +589,52 @@ def format_disagreement(d: Disagreement, root: Path | None = None) -> str:
     )
 
 
+MAX_PRINTED = 20
+"""Unsafe collisions listed one by one on the console (the CSV has all)."""
+
+
+def format_audit(result: AuditResult, omega_max: float | None, root: Path | None = None) -> str:
+    """The console summary: totals, a line per planner, the collisions above the threshold.
+
+    Parameters
+    ----------
+    result
+        The audit.
+    omega_max
+        The listing threshold, or None for each record's own ``omega_max_judged``.
+    root
+        Directory the record paths are named relative to.
+
+    Returns
+    -------
+    str
+        Lines of text.
+    """
+    summary = summary_frame(result)
+    total = summary.iloc[-1]
+    threshold = "each record's omega_max_judged" if omega_max is None else f"{omega_max:g}"
+    largest = max((e.max_impact_potential for e in result.events), default=float("nan"))
+    lines = [
+        f"audited {int(total['n_trials'])} trials: {int(total['n_collisions'])} collisions, "
+        f"{int(total['n_unsafe'])} unsafe at {threshold}; largest impact potential "
+        f"{largest:.3g}; {len(result.disagreements)} disagreement(s) with the trials' counts"
+    ]
+    for r in summary.loc[summary["level"] == "planner"].itertuples():
+        lines.append(
+            f"  {r.planner}: {r.n_trials} trials, {r.n_collisions} collisions, "
+            f"{r.n_unsafe} unsafe at {threshold}"
+        )
+    unsafe = [e for e in result.events if not e.safe]
+    for e in unsafe[:MAX_PRINTED]:
+        lines.append(
+            f"  unsafe: {e.key} step {e.step}: Omega {e.max_impact_potential:.4g} > "
+            f"{e.threshold:g}, closest {e.min_distance:.3g} m"
+        )
+    if len(unsafe) > MAX_PRINTED:
+        lines.append(f"  ... and {len(unsafe) - MAX_PRINTED} more (--out DIR writes them all)")
+    return "\n".join(lines)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: ``python -m analysis.audit DIR [options]`` (module docstring)."""
     parser = argparse.ArgumentParser(
@@ -591,7 +642,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument("directory", type=Path, help="sweep directory (holds manifest.json)")
     parser.add_argument(
-        "--out", type=Path, default=None, help="report directory (default DIR/report)"
+        "--out", type=Path, default=None, help="write the audit CSVs here (default: print only)"
     )
     parser.add_argument(
         "--omega-max",
@@ -606,25 +657,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         "--skip-unreadable", action="store_true", help="report unreadable records and go on"
     )
     args = parser.parse_args(argv)
-    out_dir = args.out if args.out is not None else args.directory / "report"
+    exclude = [args.out] if args.out is not None else []
     try:
-        collection = gather(
-            args.directory, exclude=[out_dir], allow_unreadable=args.skip_unreadable
-        )
+        collection = gather(args.directory, exclude=exclude, allow_unreadable=args.skip_unreadable)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     result = audit_records(collection.ok_records, args.omega_max, collection.root)
-    paths = write_audit(result, out_dir)
-    total = summary_frame(result).iloc[-1]
-    threshold = (
-        "each record's omega_max_judged" if args.omega_max is None else f"{args.omega_max:g}"
-    )
-    print(
-        f"audited {int(total['n_trials'])} trials, {int(total['n_collisions'])} collisions "
-        f"({int(total['n_unsafe'])} unsafe at {threshold}); "
-        f"wrote {paths['collisions']}, {paths['summary']}"
-    )
+    print(format_audit(result, args.omega_max, collection.root))
+    if args.out is not None:
+        paths = write_audit(result, args.out)
+        print(f"wrote {paths['collisions']}, {paths['summary']}, {paths['disagreements']}")
     for problem in collection.problems:
         print(f"warning: unreadable record {problem.path}: {problem.message}", file=sys.stderr)
     disagreements = result.disagreements

@@ -32,11 +32,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from analysis.__main__ import main as analysis_main
-from analysis.report import RUN_FILE
+from analysis.report import MACHINE_FILE, RUN_FILE
 
 TEXT_SUFFIXES = frozenset({".csv", ".md", ".tex", ".txt", ".json"})
 FIGURE_SUFFIXES = frozenset({".png", ".pdf"})
-NOT_COMPARED = frozenset({RUN_FILE})
+NOT_COMPARED = frozenset({RUN_FILE, MACHINE_FILE})
 """Outputs that record the analysis run itself, not the records: never compared."""
 MAX_LINES = 5
 """Differing lines reported per file by default."""

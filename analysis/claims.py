@@ -48,6 +48,8 @@ class ClaimCheck:
     rank_biserial: float
     median_difference: float
     n_pairs: int
+    min_attainable_p: float
+    """Smallest p the exact test can reach with this comparison's non-zero pairs (S10)."""
     verdict: str
     claim_verdict: str
     note: str
@@ -96,6 +98,7 @@ def _comparison(
             "rank_biserial": np.nan,
             "median_difference": np.nan,
             "n_pairs": 0,
+            "min_attainable_p": 1.0,
             "verdict": NOT_TESTABLE,
             "note": "no matched pairs for these planners",
         }
@@ -103,12 +106,23 @@ def _comparison(
     direction = str(row["direction"])
     direction = _FLIP.get(direction, direction) if flipped else direction
     p = float(row["p_value"])
+    floor = float(row["min_attainable_p"])
     if expected == DIRECTION_NONE:
         ok = bool(np.isfinite(p) and p >= ALPHA)
         note = str(row["note"]) or f"supported iff p >= {ALPHA}"
+        if floor >= ALPHA:
+            note += (
+                f"; with {int(row['n_nonzero'])} non-zero pairs no p below {floor:.3g} is "
+                f"possible, so p >= {ALPHA} says nothing here"
+            )
     else:
         ok = bool(np.isfinite(p) and p < ALPHA_STRONG and direction == expected)
         note = str(row["note"]) or f"supported iff p < {ALPHA_STRONG} and direction {expected}"
+        if floor >= ALPHA_STRONG:
+            note += (
+                f"; with {int(row['n_nonzero'])} non-zero pairs the smallest attainable p is "
+                f"{floor:.3g}: this sweep is too small to support the claim"
+            )
     return {
         **base,
         "observed": f"{planner_label(a)} {direction}"
@@ -119,6 +133,7 @@ def _comparison(
         "rank_biserial": sign * float(row["rank_biserial"]),
         "median_difference": sign * float(row["median_difference"]),
         "n_pairs": int(row["n_matched"]),
+        "min_attainable_p": floor,
         "verdict": SUPPORTED if ok else NOT_SUPPORTED,
         "note": note,
     }
@@ -152,6 +167,7 @@ def _unsafe_rows(
                 "rank_biserial": np.nan,
                 "median_difference": np.nan,
                 "n_pairs": len(sub),
+                "min_attainable_p": np.nan,
                 "verdict": (SUPPORTED if holds else NOT_SUPPORTED) if testable else NOT_TESTABLE,
                 "note": "judged at the planner's own Omega_max (CA: 0.3, S8)",
             }
@@ -269,17 +285,18 @@ def claims_markdown(checks: Sequence[ClaimCheck]) -> str:
     lines += [f"| ({c.claim_id}) {c.claim} | **{c.claim_verdict}** |" for c in seen.values()]
     lines += [
         "",
-        "| Claim | Comparison | Expected | Observed | p | r_rb | median A-B | n "
-        "| this comparison |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| Claim | Comparison | Expected | Observed | p | smallest attainable p | r_rb | "
+        "median A-B | n | this comparison |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for c in checks:
         p = "" if not np.isfinite(c.p_value) else f"{c.p_value:.3g}"
         rb = "" if not np.isfinite(c.rank_biserial) else f"{c.rank_biserial:+.3f}"
         med = "" if not np.isfinite(c.median_difference) else f"{c.median_difference:+.4g}"
+        floor = "" if not np.isfinite(c.min_attainable_p) else f"{c.min_attainable_p:.3g}"
         lines.append(
-            f"| ({c.claim_id}) | {c.comparison} | {c.expected} | {c.observed} | {p} | {rb} | "
-            f"{med} | {c.n_pairs} | {c.verdict} |"
+            f"| ({c.claim_id}) | {c.comparison} | {c.expected} | {c.observed} | {p} | {floor} | "
+            f"{rb} | {med} | {c.n_pairs} | {c.verdict} |"
         )
     return "\n".join(lines) + "\n"
 

@@ -88,7 +88,9 @@ def save_figure(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"]
     for path in paths:
-        fig.savefig(path, dpi=DPI, bbox_inches="tight")
+        # No creation date in the PDF: the same figure gives the same bytes on every rebuild.
+        metadata = {"CreationDate": None} if path.suffix == ".pdf" else None
+        fig.savefig(path, dpi=DPI, bbox_inches="tight", metadata=metadata)
     plt.close(fig)
     return paths
 
@@ -121,13 +123,59 @@ def fig6_itr(
     matplotlib.figure.Figure
         Two panels: pooled (left), per condition (right).
     """
+    return metric_by_planner(
+        trials,
+        planners,
+        conditions,
+        note,
+        metric="n_itr",
+        label="#Itr",
+        title="Fig. 6: iterations to reach the goal (#Itr)",
+    )
+
+
+def metric_by_planner(
+    trials: pd.DataFrame,
+    planners: Sequence[str],
+    conditions: Sequence[tuple[str, str]],
+    note: str,
+    metric: str,
+    label: str,
+    title: str,
+) -> Figure:
+    """Mean and standard error of one trial metric per planner, pooled and per condition.
+
+    The layout of Fig. 6, for any column of the trial table (#SafeColl, PlanTime, ...).
+
+    Parameters
+    ----------
+    trials
+        Trial table (ok rows used).
+    planners
+        Planners in display order.
+    conditions
+        (env, human) conditions in display order.
+    note
+        Completeness sentence (figure footer).
+    metric
+        Column of ``trials``.
+    label
+        The metric's name on the y axis.
+    title
+        Figure title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        Two panels: pooled (left), per condition (right).
+    """
     ok = trials.loc[trials["status"] == "ok"]
     counts: list[int] = []
     fig, (ax_pool, ax_cond) = plt.subplots(
         1, 2, figsize=(11.0, 4.2), gridspec_kw={"width_ratios": [1, 3.6]}
     )
     for index, planner in enumerate(planners):
-        mean, se, n = mean_and_se(ok.loc[ok["planner"] == planner, "n_itr"].to_numpy(dtype=float))
+        mean, se, n = mean_and_se(ok.loc[ok["planner"] == planner, metric].to_numpy(dtype=float))
         colour = planner_colour(planner, index)
         ax_pool.bar(
             index,
@@ -143,14 +191,14 @@ def fig6_itr(
         range(len(planners)),
         [f"{planner_label(p)}\nn={n}" for p, n in zip(planners, counts, strict=True)],
     )
-    ax_pool.set_ylabel("#Itr (mean ± s.e.)")
+    ax_pool.set_ylabel(f"{label} (mean ± s.e.)")
     ax_pool.set_title("Pooled over conditions")
     width = 0.8 / max(len(planners), 1)
     for index, planner in enumerate(planners):
         means, ses = [], []
         for env, human in conditions:
             sel = ok.loc[(ok["planner"] == planner) & (ok["env"] == env) & (ok["human"] == human)]
-            mean, se, _ = mean_and_se(sel["n_itr"].to_numpy(dtype=float))
+            mean, se, _ = mean_and_se(sel[metric].to_numpy(dtype=float))
             means.append(mean)
             ses.append(0.0 if np.isnan(se) else se)
         x = np.arange(len(conditions)) + (index - (len(planners) - 1) / 2) * width
@@ -176,10 +224,46 @@ def fig6_itr(
     ax_cond.set_ylim(bottom=0)
     ax_pool.set_ylim(bottom=0, top=max(ax_pool.get_ylim()[1], ax_cond.get_ylim()[1]))
     ax_cond.set_ylim(ax_pool.get_ylim())
-    fig.suptitle("Fig. 6: iterations to reach the goal (#Itr)")
+    fig.suptitle(title)
     fig.text(0.5, -0.02, note, ha="center", va="top", fontsize=FONT_SIZE - 2, wrap=True)
     fig.tight_layout()
     return fig
+
+
+def fig_safe_collisions(
+    trials: pd.DataFrame,
+    planners: Sequence[str],
+    conditions: Sequence[tuple[str, str]],
+    note: str,
+) -> Figure:
+    """#SafeColl per planner, pooled and per condition (the layout of Fig. 6)."""
+    return metric_by_planner(
+        trials,
+        planners,
+        conditions,
+        note,
+        metric="n_safe_collisions",
+        label="#SafeColl",
+        title="Safe collisions per trial (#SafeColl)",
+    )
+
+
+def fig_plan_time(
+    trials: pd.DataFrame,
+    planners: Sequence[str],
+    conditions: Sequence[tuple[str, str]],
+    note: str,
+) -> Figure:
+    """PlanTime per planner, pooled and per condition (the layout of Fig. 6)."""
+    return metric_by_planner(
+        trials,
+        planners,
+        conditions,
+        note,
+        metric="plan_time_mean",
+        label="PlanTime (s)",
+        title="IPOPT wall time per planning step, mean over each trial (PlanTime)",
+    )
 
 
 def _env_boundaries(conditions: Sequence[tuple[str, str]]) -> list[float]:
@@ -232,6 +316,10 @@ def fig_itr_distribution(
 ) -> Figure:
     """Box plots of #Itr per condition and planner with every trial drawn as a dot.
 
+    Trials that did not reach the goal (counted with the step cap, S7.3) are drawn as black
+    crosses on a dashed line at the cap, so they are told apart from trials that reached the
+    goal in exactly that many steps.
+
     Parameters
     ----------
     trials
@@ -258,13 +346,19 @@ def fig_itr_distribution(
         for c_index, (env, human) in enumerate(conditions):
             sel = ok.loc[(ok["planner"] == planner) & (ok["env"] == env) & (ok["human"] == human)]
             values = sel["n_itr"].to_numpy(dtype=float)
+            capped = ~sel["reached_goal"].astype(bool).to_numpy()
             pos = c_index + (index - (len(planners) - 1) / 2) * width
             if values.size:
                 data.append(values)
                 positions.append(pos)
                 jitter = rng.uniform(-width / 4, width / 4, size=values.size)
                 marker = MARKERS[index % len(MARKERS)]
-                ax.plot(pos + jitter, values, marker, color=colour, ms=2.5, alpha=0.6)
+                ax.plot(
+                    pos + jitter[~capped], values[~capped], marker, color=colour, ms=2.5, alpha=0.6
+                )
+                ax.plot(
+                    pos + jitter[capped], values[capped], "x", color="k", ms=4, mew=1.0, zorder=4
+                )
         if data:
             ax.boxplot(
                 data,
@@ -278,17 +372,118 @@ def fig_itr_distribution(
                 capprops={"color": colour},
             )
         ax.plot([], [], MARKERS[index % len(MARKERS)], color=colour, label=planner_label(planner))
+    not_reached = ok.loc[~ok["reached_goal"].astype(bool), "n_itr"]
+    if len(not_reached):
+        cap = float(not_reached.max())
+        ax.axhline(cap, color="k", lw=0.8, ls="--", zorder=0)
+        ax.plot(
+            [],
+            [],
+            "x",
+            color="k",
+            label=f"goal not reached: {len(not_reached)} trials at the cap (#Itr = {cap:g})",
+        )
     _condition_axis(ax, conditions)
     ax.set_ylabel("#Itr per trial")
-    ax.set_ylim(bottom=0)
+    highest = float(ok["n_itr"].max()) if len(ok) else 0.0
+    ax.set_ylim(bottom=0, top=max(ax.get_ylim()[1], highest + 3))  # room for the cap crosses
     ax.legend(
         loc="lower right",
         bbox_to_anchor=(1.0, 1.0),
-        ncols=len(planners),
+        ncols=len(planners) + 1,
         frameon=False,
         borderaxespad=0.1,
     )
-    ax.set_title("#Itr per trial: box = quartiles, whiskers = 1.5 IQR, dots = trials", loc="left")
+    ax.set_title(
+        "#Itr per trial: box = quartiles, whiskers = 1.5 IQR, dots = trials", loc="left", pad=20
+    )
+    fig.text(0.5, -0.02, note, ha="center", va="top", fontsize=FONT_SIZE - 2, wrap=True)
+    fig.tight_layout()
+    return fig
+
+
+# --------------------------------------------------------------------------------------------
+# Impact potential of the collisions
+
+
+IMPACT_THRESHOLDS = (0.3, 0.6)
+"""The two Omega_max of the study (S1.4): CASI (0.3) and CA are judged at 0.3, CASI (0.6) at 0.6."""
+IMPACT_BINS = 40
+
+
+def fig_impact_potential(
+    omegas: Mapping[str, np.ndarray],
+    planners: Sequence[str],
+    note: str,
+    thresholds: Sequence[float] = IMPACT_THRESHOLDS,
+) -> Figure:
+    """Histogram of the largest impact potential Omega of every collision, per planner (S5, S8).
+
+    Parameters
+    ----------
+    omegas
+        Planner -> (n,) the ``max_impact_potential`` of each of its collisions (recomputed by
+        the audit from the sub-steps).
+    planners
+        Planners in display order.
+    note
+        Completeness sentence (figure footer).
+    thresholds
+        The ``Omega_max`` values drawn as vertical lines.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+        One panel; the x axis always reaches past the largest threshold, so the gap between the
+        collisions and the thresholds is visible.
+    """
+    values = [np.asarray(omegas.get(p, ()), dtype=float) for p in planners]
+    every = np.concatenate([v for v in values if v.size] or [np.zeros(0)])
+    top = max([*thresholds, float(every.max()) if every.size else 0.0]) * 1.08
+    bins = np.linspace(0.0, top, IMPACT_BINS + 1).tolist()
+    fig, ax = plt.subplots(figsize=(8.0, 3.8))
+    for index, (planner, v) in enumerate(zip(planners, values, strict=True)):
+        ax.hist(
+            v,
+            bins=bins,
+            histtype="step",
+            lw=1.6,
+            color=planner_colour(planner, index),
+            ls=("-", "--", ":", "-.")[index % 4],
+            label=f"{planner_label(planner)} ({v.size} collisions)",
+        )
+    for threshold in thresholds:
+        ax.axvline(threshold, color="#b2182b", lw=1.2)
+        ax.text(
+            threshold,
+            0.98,
+            f"Omega_max = {threshold:g} ",
+            transform=ax.get_xaxis_transform(),
+            color="#b2182b",
+            ha="right",
+            va="top",
+            fontsize=FONT_SIZE - 1,
+        )
+    if every.size:
+        largest = float(every.max())
+        ax.axvline(largest, color="0.3", lw=0.8, ls="--")
+        ax.text(
+            largest,
+            0.80,
+            f"largest {largest:.3g} ",
+            transform=ax.get_xaxis_transform(),
+            color="0.3",
+            ha="right",
+            va="top",
+            fontsize=FONT_SIZE - 1,
+        )
+    ax.set_xlim(0.0, top)
+    ax.set_xlabel("largest impact potential Omega = (2/3) ||vR - vH|| of a collision")
+    ax.set_ylabel("collisions")
+    ax.set_title(
+        f"Impact potential of all {every.size} collisions (above Omega_max: unsafe)", loc="left"
+    )
+    ax.legend(loc="upper left", bbox_to_anchor=(0.5, 0.88), frameon=True, framealpha=1.0)
     fig.text(0.5, -0.02, note, ha="center", va="top", fontsize=FONT_SIZE - 2, wrap=True)
     fig.tight_layout()
     return fig
@@ -381,7 +576,7 @@ def choose_snapshot(
         n_steps = min(len(rec.steps), len(other_rec.steps))
         if step is not None:
             chosen = min(max(step, 0), max(n_steps - 1, 0))
-            return Snapshot(env, human, trial, chosen, casi, ca, f"requested step {step}")
+            return Snapshot(env, human, trial, chosen, casi, ca, "the requested step")
         candidates = [candidates[0]]
     else:
         depth = [(_intrusion(rec, 0), i) for i, (_, rec, _) in enumerate(candidates)]
@@ -395,8 +590,8 @@ def choose_snapshot(
                 0,
                 casi,
                 ca,
-                f"step 0 (same state for both planners) where the {planner_label(casi)} plan "
-                "goes deepest into a predicted ellipsoid",
+                f"both planners face the same state; the {planner_label(casi)} plan goes "
+                "deepest into a predicted ellipsoid here",
             )
     for key, rec, other_rec in candidates:
         n_steps = min(len(rec.steps), len(other_rec.steps))
@@ -409,7 +604,8 @@ def choose_snapshot(
                     step,
                     casi,
                     ca,
-                    f"first step where the {planner_label(casi)} plan enters a predicted ellipsoid",
+                    f"the first step where the {planner_label(casi)} plan enters a predicted "
+                    "ellipsoid",
                 )
     if not candidates:
         return None
@@ -421,7 +617,7 @@ def choose_snapshot(
         0,
         casi,
         ca,
-        f"no {planner_label(casi)} plan enters a predicted ellipsoid: step 0",
+        f"no {planner_label(casi)} plan enters a predicted ellipsoid; the first step",
     )
 
 
@@ -503,7 +699,84 @@ def ellipse_outline(centre: np.ndarray, shape: np.ndarray) -> np.ndarray:
     return centre + (circle * radii) @ vectors.T
 
 
-def _draw_snapshot(ax: Axes, record: TrialRecord, step: int) -> list[str]:
+ELLIPSOID_COLOURS = ("#56B4E9", "#0072B2", "#CC79A7", "#009E73")
+"""Outline and fill colour of ``E_p^1 .. E_p^4`` (distinct hues, colour-blind safe)."""
+LABEL_CANDIDATES = 24
+"""Points on each ellipse outline where its step number may be written."""
+
+
+def label_positions(outlines: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """Where to write the step number of each ellipse: on its outline, clear of the others.
+
+    The first label goes to the top of its outline; each later one to the point of its outline
+    farthest from the labels already placed, so labels of nested ellipses with close centres do
+    not overlap.
+
+    Parameters
+    ----------
+    outlines
+        Closed outlines ``(M, 2)`` (:func:`ellipse_outline`), in drawing order.
+
+    Returns
+    -------
+    list of numpy.ndarray
+        One (2,) position per outline.
+    """
+    placed: list[np.ndarray] = []
+    for outline in outlines:
+        stride = max(len(outline) // LABEL_CANDIDATES, 1)
+        candidates = outline[:-1:stride]
+        if not placed:
+            best = candidates[int(np.argmax(candidates[:, 1]))]
+        else:
+            others = np.array(placed)
+            gaps = np.linalg.norm(candidates[:, None, :] - others[None, :, :], axis=2).min(axis=1)
+            best = candidates[int(np.argmax(gaps))]
+        placed.append(np.asarray(best, dtype=float))
+    return placed
+
+
+def snapshot_extent(records: Sequence[TrialRecord], steps: Sequence[int]) -> tuple[float, float]:
+    """Square view (low, high) that shows the human's box and everything Fig. 4 draws.
+
+    Parameters
+    ----------
+    records
+        The records of the panels.
+    steps
+        The step drawn of each record.
+
+    Returns
+    -------
+    tuple of float
+        The same limits for both axes (the panels keep an equal aspect).
+    """
+    half = GRID_SPACING / 2
+    points = [
+        np.array(
+            [
+                [GRID_CENTRE_MIN - half] * 2,
+                [GRID_CENTRE_MIN + (GRID_CELLS - 1) * GRID_SPACING + half] * 2,
+            ]
+        )
+    ]
+    for record, step in zip(records, steps, strict=True):
+        s = record.steps[step]
+        points += [ellipse_outline(e.centre, e.shape) for e in s.position_ellipsoids]
+        if s.plan is not None:
+            points.append(np.asarray(s.plan.robot_position, dtype=float).reshape(-1, 2))
+        points.append(np.vstack([s.robot_position, s.human_position]))
+        goal = robot_goal(record.config)
+        if goal is not None:
+            points.append(np.vstack([goal - GOAL_RADIUS, goal + GOAL_RADIUS]))
+    every = np.vstack(points)
+    every = every[np.all(np.isfinite(every), axis=1)]
+    return (float(every.min()) - VIEW_MARGIN, float(every.max()) + VIEW_MARGIN)
+
+
+def _draw_snapshot(
+    ax: Axes, record: TrialRecord, step: int, initial_inputs: np.ndarray | None = None
+) -> list[str]:
     """Draw one planner's panel; returns notes on what could not be drawn."""
     notes = []
     half = GRID_SPACING / 2
@@ -527,29 +800,46 @@ def _draw_snapshot(ax: Axes, record: TrialRecord, step: int) -> list[str]:
     else:
         x0, x1, y0, y1 = box
         ax.add_patch(
-            Rectangle((x0, y0), x1 - x0, y1 - y0, color="0.6", alpha=0.6, label="obstacle")
+            Rectangle(
+                (x0, y0),
+                x1 - x0,
+                y1 - y0,
+                color="0.6",
+                alpha=0.6,
+                label="obstacle (constrains only the human)",
+            )
         )
     s = record.steps[step]
-    for t, ell in enumerate(s.position_ellipsoids):
-        outline = ellipse_outline(ell.centre, ell.shape)
-        ax.fill(outline[:, 0], outline[:, 1], color=ELLIPSOID_COLOUR, alpha=0.10 + 0.05 * t)
-        ax.plot(
-            outline[:, 0],
-            outline[:, 1],
-            color=ELLIPSOID_COLOUR,
-            lw=1,
-            label="predicted human position $E_p^t$, t=1..4" if t == 0 else None,
-        )
+    outlines = [ellipse_outline(ell.centre, ell.shape) for ell in s.position_ellipsoids]
+    for t, (ell, outline) in enumerate(zip(s.position_ellipsoids, outlines, strict=True)):
+        colour = ELLIPSOID_COLOURS[min(t, len(ELLIPSOID_COLOURS) - 1)]
+        ax.fill(outline[:, 0], outline[:, 1], color=colour, alpha=0.12)
+        ax.plot(outline[:, 0], outline[:, 1], color=colour, lw=1.3, label=f"$E_p^{t + 1}$")
+        ax.plot(*ell.centre, "s", color=colour, ms=3)
+    for t, where in enumerate(label_positions(outlines)):
         ax.annotate(
             str(t + 1),
-            (float(ell.centre[0]), float(ell.centre[1])),
-            color=ELLIPSOID_COLOUR,
-            fontsize=FONT_SIZE - 2,
+            (float(where[0]), float(where[1])),
+            color=ELLIPSOID_COLOURS[min(t, len(ELLIPSOID_COLOURS) - 1)],
+            fontsize=FONT_SIZE - 1,
+            fontweight="bold",
             ha="center",
             va="center",
+            bbox={"boxstyle": "circle,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.8},
         )
     if not s.position_ellipsoids:
         notes.append("no ellipsoids recorded at this step")
+    if initial_inputs is not None and len(initial_inputs):
+        ax.plot(
+            initial_inputs[:, 0],
+            initial_inputs[:, 1],
+            ".",
+            color="0.55",
+            ms=4,
+            label=f"GP inputs $p_H$: initial dataset ({len(initial_inputs)}, robot parked)",
+        )
+    elif step == 0:
+        notes.append("GP inputs of the initial dataset not drawn: these records do not store them")
     earlier = np.array([r.human_position for r in record.steps[:step]]).reshape(-1, 2)
     if earlier.size:
         ax.plot(
@@ -558,7 +848,7 @@ def _draw_snapshot(ax: Axes, record: TrialRecord, step: int) -> list[str]:
             "x",
             color=GP_COLOUR,
             ms=5,
-            label="GP inputs added in this trial ($p_H$ of steps 0..i-1)",
+            label="GP inputs $p_H$ added in this trial (steps 0..i-1)",
         )
     if s.plan is not None:
         path = np.vstack([s.robot_position, s.plan.robot_position])
@@ -582,26 +872,26 @@ def _draw_snapshot(ax: Axes, record: TrialRecord, step: int) -> list[str]:
         ax.add_patch(plt.Circle(tuple(goal), GOAL_RADIUS, fill=False, ec="tab:orange", lw=1.2))
         ax.plot(*goal, "*", color="tab:orange", ms=12, label="robot goal (radius 0.1 m)")
     ax.plot(*HUMAN_GOAL, "P", color="k", ms=8, mfc="white", label="human goal")
-    ax.set_xlim(low - VIEW_MARGIN, high + VIEW_MARGIN)
-    ax.set_ylim(low - VIEW_MARGIN, high + VIEW_MARGIN)
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    status = s.plan_status
-    ax.set_title(f"{planner_label(record.key.planner)}: step {step} (plan {status})")
+    ax.set_title(f"{planner_label(record.key.planner)}: plan {s.plan_status}")
     return notes
 
 
 def fig4_snapshot(
-    casi_record: TrialRecord, ca_record: TrialRecord, snapshot: Snapshot
+    casi_record: TrialRecord,
+    ca_record: TrialRecord,
+    snapshot: Snapshot,
+    initial_inputs: np.ndarray | None = None,
 ) -> tuple[Figure, list[str]]:
     """Fig. 4: one step of CASI and CA side by side.
 
     Draws the human's box and the obstacle (from the record's config), the four predicted
-    human-position ellipsoids stored at that step, the robot's executed plan, the human
-    positions at the start of the earlier steps of this trial (the GP inputs added during the
-    trial; the 45 initial-dataset inputs are not stored in the record and are not drawn), the
-    human and robot positions, and the goals.
+    human-position ellipsoids stored at that step (one colour per step, numbered on their
+    outline), the robot's executed plan, the GP training inputs (the initial dataset's human
+    positions when given, and the human positions at the start of the trial's earlier steps),
+    the human and robot positions, and the goals. The view is wide enough for every ellipsoid.
 
     Parameters
     ----------
@@ -609,27 +899,35 @@ def fig4_snapshot(
         Records of the same (env, human, trial) for the two planners.
     snapshot
         The step to draw.
+    initial_inputs
+        (n, 2) human positions of the initial dataset (the same for both planners, S1.5), or
+        None when the records do not store them.
 
     Returns
     -------
     tuple
         The figure and notes on anything that could not be drawn.
     """
-    fig, axes = plt.subplots(1, 2, figsize=(10.0, 5.6), sharex=True, sharey=True)
+    records = (casi_record, ca_record)
+    steps = [min(snapshot.step, len(r.steps) - 1) for r in records]
+    fig, axes = plt.subplots(1, 2, figsize=(10.0, 6.2), sharex=True, sharey=True)
     notes = []
-    for ax, record in zip(axes, (casi_record, ca_record), strict=True):
-        step = min(snapshot.step, len(record.steps) - 1)
+    for ax, record, step in zip(axes, records, steps, strict=True):
         notes += [
-            f"{planner_label(record.key.planner)}: {n}" for n in _draw_snapshot(ax, record, step)
+            f"{planner_label(record.key.planner)}: {n}"
+            for n in _draw_snapshot(ax, record, step, initial_inputs)
         ]
+    low, high = snapshot_extent(records, steps)
+    axes[0].set_xlim(low, high)
+    axes[0].set_ylim(low, high)
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(
-        handles, labels, loc="lower center", ncols=3, frameon=False, bbox_to_anchor=(0.5, 0.0)
+        handles, labels, loc="lower center", ncols=4, frameon=False, bbox_to_anchor=(0.5, 0.0)
     )
     fig.suptitle(
         f"Fig. 4: {snapshot.env}, {human_label(snapshot.human)}, trial {snapshot.trial}, "
-        f"step {snapshot.step} ({snapshot.reason})",
+        f"step {snapshot.step}: {snapshot.reason}",
         fontsize=FONT_SIZE,
     )
-    fig.tight_layout(rect=(0, 0.16, 1, 0.96))
+    fig.tight_layout(rect=(0, 0.19, 1, 0.96))
     return fig, notes

@@ -32,7 +32,12 @@ from analysis.stats import (
 from analysis.tables import TABLE_METRICS, human_label, planner_label
 
 RUN_FILE = "analysis_run.json"
-"""Provenance of the analysis run itself; the one output that is not a function of the records."""
+"""How the report was built (command, options, records, package versions): not a function of the
+records alone, but the same on every rebuild with the same code, so a committed copy stays
+clean."""
+MACHINE_FILE = "analysis_machine.json"
+"""When, where and from which commit the analysis ran: different on every rebuild, so never
+committed (``.gitignore``) and never compared (:mod:`analysis.check_report`)."""
 MAX_LISTED = 40
 """Longest list of keys written into REPORT.md; the CSVs have all of them."""
 ANALYSIS_PACKAGES = ("numpy", "scipy", "pandas", "matplotlib")
@@ -57,6 +62,8 @@ class ReportInputs:
     allow_mixed: bool
     arguments: tuple[str, ...] = ()
     """The analysis options without the directories (recorded in ``analysis_run.json``)."""
+    figure_planners: tuple[str, ...] = ()
+    """Planners in display order (the tables' order)."""
 
 
 def _bullets(items: Sequence[str], limit: int = MAX_LISTED) -> list[str]:
@@ -182,17 +189,21 @@ def tests_section(inputs: ReportInputs) -> list[str]:
         "method decided by a copy of scipy's `auto` rule (n > 50: asymptotic; else exact without "
         "zeros/ties; else permutation for n <= 13, asymptotic above) and reported per test. "
         "Effect size r_rb = matched-pairs rank-biserial correlation on the non-zero differences "
-        "(negative: A lower). All-zero differences: test undefined, p = 1 by convention, noted.",
+        "(negative: A lower). All-zero differences: test undefined, p = 1 by convention, noted. "
+        "Smallest attainable p = 2 / 2^n for n non-zero differences: no test of this size can "
+        "give a smaller p, so a comparison whose bound is above a level cannot be significant "
+        "at that level (S10).",
         "",
-        "| Metric | A vs B | matched | dropped A/B | non-zero | statistic | p | method | r_rb | "
-        "median A-B | direction of A | note |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| Metric | A vs B | matched | dropped A/B | non-zero | statistic | p | "
+        "smallest attainable p | method | r_rb | median A-B | direction of A | note |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in pooled.itertuples():
         lines.append(
             f"| {_metric(r.metric)} | {_pair(r.planner_a, r.planner_b)} | {r.n_matched} | "
             f"{r.n_dropped_a}/{r.n_dropped_b} | "
-            f"{r.n_nonzero} | {_fmt(r.statistic, '.1f')} | {_fmt(r.p_value)} | {r.method} | "
+            f"{r.n_nonzero} | {_fmt(r.statistic, '.1f')} | {_fmt(r.p_value)} | "
+            f"{_fmt(r.min_attainable_p)} | {r.method} | "
             f"{_fmt(r.rank_biserial, '+.3f')} | {_fmt(r.median_difference, '+.4g')} | "
             f"{r.direction} | {r.note} |"
         )
@@ -221,17 +232,20 @@ def tests_section(inputs: ReportInputs) -> list[str]:
         "",
     ]
     lines += [
-        "| Metric | A vs B | conditions tested | significant (Holm) | A lower | A higher |",
-        "|---|---|---|---|---|---|",
+        "| Metric | A vs B | conditions tested | significant (Holm) | A lower | A higher | "
+        "smallest attainable p (largest over conditions) |",
+        "|---|---|---|---|---|---|---|",
     ]
     if not per.empty:
         for (metric, a, b), group in per.groupby(["metric", "planner_a", "planner_b"], sort=False):
             sig = group.loc[group["p_holm"] < HOLM_ALPHA]
+            tested = group.loc[group["n_matched"] > 0]
             lines.append(
                 f"| {TABLE_METRICS.get(str(metric), metric)} | {planner_label(str(a))} vs "
-                f"{planner_label(str(b))} | {int((group['n_matched'] > 0).sum())} | {len(sig)} | "
+                f"{planner_label(str(b))} | {len(tested)} | {len(sig)} | "
                 f"{int((sig['direction'] == 'lower').sum())} | "
-                f"{int((sig['direction'] == 'higher').sum())} |"
+                f"{int((sig['direction'] == 'higher').sum())} | "
+                f"{_fmt(tested['min_attainable_p'].max()) if len(tested) else ''} |"
             )
     lines += [
         "",
@@ -296,6 +310,71 @@ def audit_section(inputs: ReportInputs) -> list[str]:
         "[audit_summary.csv](audit_summary.csv).",
         "",
     ]
+    return lines
+
+
+def impact_section(inputs: ReportInputs) -> list[str]:
+    """The impact potential of every collision against both thresholds (figure + numbers)."""
+    events = inputs.audit.events
+    lines = ["## Impact potential of the collisions", ""]
+    if not events:
+        return [*lines, "No collision in these records.", ""]
+    omegas = np.array([e.max_impact_potential for e in events], dtype=float)
+    largest = max(events, key=lambda e: e.max_impact_potential)
+    lines += [
+        f"{len(events)} collisions (S8), recomputed from the sub-steps. Their largest impact "
+        f"potential Omega (S5): median {np.median(omegas):.3g}, largest "
+        f"{largest.max_impact_potential:.3g} ({largest.key}, step {largest.step}); "
+        f"{int((omegas > 0.3).sum())} above 0.3, {int((omegas > 0.6).sum())} above 0.6. "
+        "Per planner:",
+        "",
+        "| Planner | collisions | median Omega | largest Omega | above 0.3 | above 0.6 |",
+        "|---|---|---|---|---|---|",
+    ]
+    for planner in inputs.figure_planners:
+        mine = np.array(
+            [e.max_impact_potential for e in events if e.key.planner == planner], dtype=float
+        )
+        if mine.size:
+            lines.append(
+                f"| {planner_label(planner)} | {mine.size} | {np.median(mine):.3g} | "
+                f"{mine.max():.3g} | {int((mine > 0.3).sum())} | {int((mine > 0.6).sum())} |"
+            )
+    lines += [
+        "",
+        "The distribution with both thresholds drawn: "
+        "[fig_impact_potential.png](fig_impact_potential.png).",
+        "",
+    ]
+    return lines
+
+
+def containment_section(inputs: ReportInputs) -> list[str]:
+    """Share of steps whose true next state lay in the one-step prediction, per planner (S7.2 d)."""
+    summary = summary_frame(inputs.audit)
+    rows = summary.loc[summary["level"] != "condition"]
+    cond = summary.loc[summary["level"] == "condition"]
+    lines = [
+        "## Containment of the one-step prediction",
+        "",
+        "Share of planning steps whose true human position at the end of the step lay inside "
+        "the predicted `E_p^1`, and whose true average velocity over the step lay inside "
+        "`E_v^1` (S4, S7.2 d). The paper's guarantee assumes both hold with high probability.",
+        "",
+        "| Planner | steps | in E_p^1 | in E_v^1 | E_p^1 range over conditions |",
+        "|---|---|---|---|---|",
+    ]
+    for r in rows.itertuples():
+        name = "all" if r.planner == "all" else planner_label(str(r.planner))
+        mine = cond if r.planner == "all" else cond.loc[cond["planner"] == r.planner]
+        rates = mine["containment_position_rate"].to_numpy(dtype=float)
+        rates = rates[np.isfinite(rates)]
+        spread = f"{rates.min():.3g} - {rates.max():.3g}" if rates.size else ""
+        lines.append(
+            f"| {name} | {r.n_steps} | {_fmt(r.containment_position_rate)} | "
+            f"{_fmt(r.containment_velocity_rate)} | {spread} |"
+        )
+    lines += ["", "Per condition: [audit_summary.csv](audit_summary.csv).", ""]
     return lines
 
 
@@ -364,15 +443,16 @@ def provenance_section(inputs: ReportInputs) -> list[str]:
     lines.append(f"Config hashes: {len(hashes)} distinct over {len(records)} records.")
     lines += [
         "",
-        "This report is a function of the records only; the run that wrote it (command, time, "
-        f"machine, package versions, git commit of the analysis) is in [{RUN_FILE}]({RUN_FILE}).",
+        "This report is a function of the records only; how it was built (command, options, "
+        f"package versions) is in [{RUN_FILE}]({RUN_FILE}), and when, where and from which "
+        f"commit of the analysis code in `{MACHINE_FILE}` (written beside it, not committed).",
         "",
     ]
     return lines
 
 
 def analysis_run(inputs: ReportInputs) -> dict[str, Any]:
-    """Provenance of this analysis run (``analysis_run.json``; not part of the reproducible report).
+    """How this report was built (``analysis_run.json``): the same on every rebuild.
 
     Parameters
     ----------
@@ -384,8 +464,7 @@ def analysis_run(inputs: ReportInputs) -> dict[str, Any]:
     dict
         ``command``, ``arguments`` (the options, without the directories, that rebuild this
         report: :mod:`analysis.check_report` uses them), ``records`` (the directory as given and
-        its form, ``raw`` or ``compact``), ``generated_at`` (ISO 8601 UTC), ``git_commit`` of the
-        analysis code, ``python``, ``hostname``, ``packages``.
+        its form, ``raw`` or ``compact``), ``packages`` (versions of the analysis packages).
     """
     return {
         "command": inputs.command,
@@ -394,16 +473,29 @@ def analysis_run(inputs: ReportInputs) -> dict[str, Any]:
             "directory": inputs.collection.root.as_posix(),
             "form": "compact" if is_compact(inputs.collection.root) else "raw",
         },
-        "generated_at": datetime.now(UTC).isoformat(timespec="seconds"),
-        "git_commit": _analysis_commit(),
-        "python": platform.python_version(),
-        "hostname": platform.node(),
         "packages": {p: _version(p) for p in ANALYSIS_PACKAGES},
     }
 
 
+def analysis_machine() -> dict[str, Any]:
+    """When, where and from which commit this analysis runs (``analysis_machine.json``).
+
+    Returns
+    -------
+    dict
+        ``generated_at`` (ISO 8601 UTC), ``git_commit`` of the analysis code, ``python``,
+        ``hostname``.
+    """
+    return {
+        "generated_at": datetime.now(UTC).isoformat(timespec="seconds"),
+        "git_commit": _analysis_commit(),
+        "python": platform.python_version(),
+        "hostname": platform.node(),
+    }
+
+
 def write_analysis_run(run: dict[str, Any], out_dir: Path) -> Path:
-    """Write ``analysis_run.json``.
+    """Write ``analysis_run.json`` and, beside it, ``analysis_machine.json``.
 
     Parameters
     ----------
@@ -415,9 +507,12 @@ def write_analysis_run(run: dict[str, Any], out_dir: Path) -> Path:
     Returns
     -------
     Path
-        The written file.
+        The written ``analysis_run.json``.
     """
     out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / MACHINE_FILE).write_text(
+        json.dumps(analysis_machine(), indent=1, sort_keys=True) + "\n", encoding="utf-8"
+    )
     path = out_dir / RUN_FILE
     path.write_text(json.dumps(run, indent=1, sort_keys=True) + "\n", encoding="utf-8")
     return path
@@ -506,9 +601,9 @@ def render_report(inputs: ReportInputs) -> str:
         lines.append(
             f"Fig. 4 shows {s.env}, {human_label(s.human)}, trial {s.trial}, step {s.step}: "
             f"{s.reason}. Drawn: human's box, obstacle and robot goal (from the record's config), "
-            "the 4 stored predicted position ellipsoids, the executed robot plan, the human "
-            "positions at the start of the trial's earlier steps (the GP inputs added during the "
-            "trial; the 45 initial-dataset inputs are not stored and not drawn)."
+            "the 4 stored predicted position ellipsoids, the executed robot plan, and the GP's "
+            "training inputs: the initial dataset's human positions (when the records store "
+            "them) and the human positions at the start of the trial's earlier steps."
         )
         lines += [f"- {n}" for n in inputs.snapshot_notes]
     else:
@@ -516,6 +611,8 @@ def render_report(inputs: ReportInputs) -> str:
             "Fig. 4 not drawn: no (env, behaviour, trial) has ok records for both planners."
         )
     lines.append("")
+    lines += impact_section(inputs)
+    lines += containment_section(inputs)
     lines += audit_section(inputs)
     lines += completeness_section(inputs)
     lines += provenance_section(inputs)

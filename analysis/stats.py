@@ -55,6 +55,9 @@ class SignedRankResult:
     ``rank_biserial`` is the matched-pairs rank-biserial correlation (R+ - R-) / (R+ + R-)
     computed on the non-zero differences: -1 if A is lower in every pair, +1 if higher.
     ``direction`` ("lower", "higher", "no difference") says how A compares with B by its sign.
+    ``min_attainable_p`` is the smallest p-value the exact test can give with ``n_nonzero``
+    differences (:func:`min_attainable_p`): a comparison whose bound is above a level cannot be
+    significant at that level, whatever the data.
     """
 
     n: int
@@ -63,6 +66,7 @@ class SignedRankResult:
     n_ties: int
     statistic: float
     p_value: float
+    min_attainable_p: float
     r_plus: float
     r_minus: float
     rank_biserial: float
@@ -95,6 +99,27 @@ def rank_sums(differences: np.ndarray) -> tuple[float, float]:
         return (0.0, 0.0)
     ranks = stats.rankdata(np.abs(d), method="average")
     return (float(ranks[d > 0].sum()), float(ranks[d < 0].sum()))
+
+
+def min_attainable_p(n_nonzero: int) -> float:
+    """Smallest two-sided p-value of the exact signed-rank test with ``n_nonzero`` differences.
+
+    The most extreme outcome is all differences of one sign: probability ``2^-n`` under the
+    null, doubled for the two-sided test (S10). Ties and zeros can only raise it.
+
+    Parameters
+    ----------
+    n_nonzero
+        Number of non-zero paired differences (``zero_method='wilcox'`` drops the zeros).
+
+    Returns
+    -------
+    float
+        ``min(1, 2 / 2^n)``: 0.03125 for 6 differences, below 0.001 only from 11 on.
+    """
+    if n_nonzero < 1:
+        return 1.0
+    return float(min(1.0, 2.0 ** (1 - n_nonzero)))
 
 
 def rank_biserial(differences: np.ndarray) -> float:
@@ -177,6 +202,7 @@ def signed_rank_test(
         "n_nonzero": int(nonzero.size),
         "n_zero": int(d.size - nonzero.size),
         "n_ties": n_ties,
+        "min_attainable_p": min_attainable_p(int(nonzero.size)),
         "r_plus": r_plus,
         "r_minus": r_minus,
         "rank_biserial": rb,

@@ -5,11 +5,14 @@ from __future__ import annotations
 import pandas as pd
 
 from analysis.claims import NOT_SUPPORTED, NOT_TESTABLE, SUPPORTED, ClaimCheck, evaluate_claims
+from analysis.stats import min_attainable_p
 
 PLANNERS = ["casi_06", "casi_03", "ca"]
 
 
-def _pooled(overrides: dict[tuple[str, str, str], tuple[float, float]]) -> pd.DataFrame:
+def _pooled(
+    overrides: dict[tuple[str, str, str], tuple[float, float]], n_nonzero: int = 450
+) -> pd.DataFrame:
     """Pooled rows: (metric, a, b) -> (p, rank_biserial); default is the paper's result."""
     default = {
         ("n_itr", "casi_06", "casi_03"): (1e-5, -0.5),
@@ -39,6 +42,8 @@ def _pooled(overrides: dict[tuple[str, str, str], tuple[float, float]]) -> pd.Da
                 "statistic": 1.0,
                 "median_difference": rb,
                 "n_matched": 450,
+                "n_nonzero": n_nonzero,
+                "min_attainable_p": min_attainable_p(n_nonzero),
                 "note": "",
             }
         )
@@ -117,3 +122,15 @@ def test_missing_planner_not_testable() -> None:
     pooled = _pooled({})
     pooled = pooled.loc[(pooled["planner_a"] != "casi_03") & (pooled["planner_b"] != "casi_03")]
     assert _verdicts(evaluate_claims(pooled, _trials(), PLANNERS))["c"] == NOT_TESTABLE
+
+
+def test_a_sweep_too_small_to_support_a_claim_says_so() -> None:
+    """With 6 non-zero pairs no exact p is below 2 / 2^6 = 0.031: the note must say it."""
+    checks = evaluate_claims(_pooled({}, n_nonzero=6), _trials(), PLANNERS)
+    itr = [c for c in checks if c.claim_id == "b"]
+    assert all(c.min_attainable_p == 0.03125 for c in itr)
+    assert all("smallest attainable p is 0.0312" in c.note for c in itr)
+    assert all("too small" in c.note for c in itr)
+    # Large sweeps carry the bound too, without the warning.
+    big = [c for c in evaluate_claims(_pooled({}), _trials(), PLANNERS) if c.claim_id == "b"]
+    assert all(c.min_attainable_p < 1e-100 and "too small" not in c.note for c in big)

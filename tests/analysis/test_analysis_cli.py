@@ -27,7 +27,14 @@ OUTPUTS = (
     "provenance.csv",
     "REPORT.md",
 )
-FIGURES = ("fig6_itr", "fig_itr_distribution", "fig4_snapshot")
+FIGURES = (
+    "fig6_itr",
+    "fig_itr_distribution",
+    "fig4_snapshot",
+    "fig_safecoll",
+    "fig_plantime",
+    "fig_impact_potential",
+)
 
 
 def test_outputs_exist(analysed: Path) -> None:
@@ -45,6 +52,8 @@ def test_report_sections(analysed: Path) -> None:
         "## Wilcoxon signed-rank tests",
         "## The paper's claims (S10)",
         "## Figures",
+        "## Impact potential of the collisions",
+        "## Containment of the one-step prediction",
         "## Safety audit",
         "## Grid completeness",
         "## Provenance",
@@ -55,6 +64,23 @@ def test_report_sections(analysed: Path) -> None:
     assert "zero_method=`wilcox`" in text
     assert synthetic.COMMIT in text
     assert "trial 0, step 2" in text  # the planted plan-enters-ellipsoid step of Fig. 4
+    assert "smallest attainable p" in text
+    # The planted collisions (Omega 0.2, 0.45, 0.7) and their counts against both thresholds.
+    assert "largest 0.7" in text
+    assert "![fig_impact_potential](fig_impact_potential.png)" in text
+
+
+def test_audit_without_out_prints_and_writes_nothing(
+    sweep: synthetic.Sweep, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from analysis import audit
+
+    before = sorted(p.relative_to(sweep.root) for p in sweep.root.rglob("*"))
+    assert audit.main([str(sweep.root), "--omega-max", "0.4"]) == audit.EXIT_OK
+    out = capsys.readouterr().out
+    assert sorted(p.relative_to(sweep.root) for p in sweep.root.rglob("*")) == before
+    assert "unsafe at 0.4" in out and "largest impact potential 0.7" in out
+    assert "unsafe: env2/to_robot/casi_06/trial_03 step 4: Omega 0.7 > 0.4" in out
 
 
 def test_trials_and_wilcoxon_csv(analysed: Path) -> None:

@@ -29,7 +29,7 @@ from tests.analysis import synthetic
 REPO = Path(__file__).resolve().parents[2]
 PAPER_RECORDS = REPO / "results" / "paper" / "records"
 PAPER_REPORT = REPO / "results" / "paper" / "report"
-NOT_COMPARED = {"analysis_run.json"}
+NOT_COMPARED = {"analysis_run.json", "analysis_machine.json"}
 FIGURE_SUFFIXES = {".png", ".pdf"}
 
 

@@ -14,6 +14,7 @@ from analysis.stats import (
     choose_method,
     holm,
     match_pairs,
+    min_attainable_p,
     per_condition_tests,
     pooled_tests,
     rank_biserial,
@@ -176,3 +177,25 @@ def test_pooled_and_per_condition_tables() -> None:
     assert len(per) == 4
     assert (per["holm_family_size"] == 4).all()
     assert (per["p_holm"] >= per["p_value"]).all()
+
+
+@pytest.mark.parametrize("n", range(1, 13))
+def test_min_attainable_p_is_what_the_exact_test_gives_when_all_signs_agree(n: int) -> None:
+    d = np.arange(1.0, n + 1)  # all positive, no ties: the most extreme outcome
+    res = signed_rank_test(d, np.zeros(n))
+    assert res.min_attainable_p == min_attainable_p(n) == pytest.approx(min(1.0, 2.0 / 2**n))
+    assert res.p_value == pytest.approx(res.min_attainable_p, rel=1e-12)
+    # No other outcome of the same size goes below it (enumeration oracle).
+    rng = np.random.default_rng(n)
+    for _ in range(5):
+        signs = rng.choice([-1.0, 1.0], size=n)
+        assert exact_two_sided_p(d * signs) >= res.min_attainable_p - 1e-15
+
+
+def test_min_attainable_p_of_small_sweeps() -> None:
+    assert min_attainable_p(6) == pytest.approx(0.03125)  # the smoke sweep's 6 pairs
+    assert min_attainable_p(10) > 0.001 > min_attainable_p(11)
+    assert min_attainable_p(0) == 1.0
+    # Zeros are dropped (zero_method='wilcox'): the bound follows the non-zero count.
+    res = signed_rank_test(np.array([0.0, 0.0, 1.0, 2.0, 3.0]), np.zeros(5))
+    assert res.n_nonzero == 3 and res.min_attainable_p == pytest.approx(0.25)

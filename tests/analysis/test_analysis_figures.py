@@ -1,0 +1,129 @@
+"""What the figures show (analysis.figures), checked on their matplotlib artists."""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from matplotlib.lines import Line2D
+
+from analysis import figures
+from analysis.collect import gather
+from analysis.figures import (
+    choose_snapshot,
+    ellipse_outline,
+    fig4_snapshot,
+    fig_impact_potential,
+    fig_itr_distribution,
+    label_positions,
+    snapshot_extent,
+)
+from analysis.records import GridKey
+from tests.analysis import synthetic
+
+
+def test_labels_of_nested_ellipses_with_close_centres_do_not_overlap() -> None:
+    # Four growing ellipses whose centres almost coincide (as E_p^3 and E_p^4 often do).
+    outlines = [
+        ellipse_outline(np.array([0.4, 0.1 + 0.002 * t]), np.diag([0.01, 0.004]) * (1 + t) ** 2)
+        for t in range(4)
+    ]
+    labels = label_positions(outlines)
+    for a, b in itertools.combinations(labels, 2):
+        assert np.linalg.norm(a - b) > 0.05
+    for label, outline in zip(labels, outlines, strict=True):  # each on its own outline
+        assert np.min(np.linalg.norm(outline - label, axis=1)) < 1e-12
+
+
+def test_fig4_view_holds_every_ellipsoid(sweep: synthetic.Sweep) -> None:
+    collection = gather(sweep.root)
+    snapshot = choose_snapshot(collection)
+    assert snapshot is not None
+    casi = collection.records[GridKey(snapshot.env, snapshot.human, "casi_06", snapshot.trial)]
+    ca = collection.records[GridKey(snapshot.env, snapshot.human, "ca", snapshot.trial)]
+    fig, _ = fig4_snapshot(casi, ca, snapshot)
+    low, high = snapshot_extent((casi, ca), (snapshot.step, snapshot.step))
+    for ax, record in zip(fig.axes[:2], (casi, ca), strict=True):
+        assert ax.get_xlim() == pytest.approx((low, high))
+        assert ax.get_ylim() == pytest.approx((low, high))
+        for ell in record.steps[snapshot.step].position_ellipsoids:
+            outline = ellipse_outline(ell.centre, ell.shape)
+            assert outline.min() >= low and outline.max() <= high
+    assert fig._suptitle is not None
+    title = fig._suptitle.get_text()
+    assert title.count(f"step {snapshot.step}") == 1  # no "step 0 (step 0 (..." stutter
+    assert "((" not in title
+
+
+def test_fig4_draws_the_initial_gp_inputs_at_step_0(sweep: synthetic.Sweep) -> None:
+    collection = gather(sweep.root)
+    snapshot = choose_snapshot(collection, requested=("env1", "indep", 0, 0))
+    assert snapshot is not None and snapshot.step == 0
+    casi = collection.records[GridKey("env1", "indep", "casi_06", 0)]
+    ca = collection.records[GridKey("env1", "indep", "ca", 0)]
+    inputs = np.column_stack([np.linspace(0.25, 0.35, 45), np.linspace(0.0, 0.3, 45)])
+    fig, notes = fig4_snapshot(casi, ca, snapshot, initial_inputs=inputs)
+    drawn = [line for line in fig.axes[0].get_lines() if "initial dataset" in str(line.get_label())]
+    assert len(drawn) == 1 and len(drawn[0].get_xdata()) == 45
+    assert not [n for n in notes if "GP inputs" in n]
+    _, notes = fig4_snapshot(casi, ca, snapshot)
+    assert [n for n in notes if "GP inputs of the initial dataset not drawn" in n]
+
+
+def test_itr_box_plot_marks_the_trials_that_hit_the_cap() -> None:
+    rows = [
+        {
+            "env": "env1",
+            "human": "indep",
+            "planner": p,
+            "status": "ok",
+            "n_itr": n,
+            "reached_goal": r,
+        }
+        for p, n, r in [
+            ("ca", 50, False),
+            ("ca", 50, True),  # reached the goal in exactly 50 steps: not a cap
+            ("ca", 12, True),
+            ("casi_06", 7, True),
+        ]
+    ]
+    fig = fig_itr_distribution(pd.DataFrame(rows), ["casi_06", "ca"], [("env1", "indep")], "")
+    ax = fig.axes[0]
+    crosses = [
+        line
+        for line in ax.get_lines()
+        if line.get_marker() == "x" and len(line.get_xdata()) and line.get_color() == "k"
+    ]
+    assert sum(len(line.get_ydata()) for line in crosses) == 1
+    assert [float(y) for line in crosses for y in line.get_ydata()] == [50.0]
+    assert any("1 trials at the cap" in t.get_text() for t in ax.get_legend().get_texts())
+
+
+def test_impact_figure_draws_both_thresholds_and_the_largest() -> None:
+    omegas = {"ca": np.array([0.05, 0.1, 0.204]), "casi_06": np.array([0.1, 0.12])}
+    fig = fig_impact_potential(omegas, ["casi_06", "ca"], "")
+    ax = fig.axes[0]
+    vertical = sorted(
+        round(float(line.get_xdata()[0]), 6)
+        for line in ax.get_lines()
+        if isinstance(line, Line2D) and len(set(line.get_xdata())) == 1
+    )
+    assert vertical == [0.204, 0.3, 0.6]
+    assert ax.get_xlim()[1] > 0.6
+    texts = [t.get_text() for t in ax.texts]
+    assert any("largest 0.204" in t for t in texts)
+    assert any("Omega_max = 0.3" in t for t in texts) and any("0.6" in t for t in texts)
+
+
+def test_pdf_figures_are_byte_identical_on_a_rebuild(tmp_path: Path) -> None:
+    omegas = {"ca": np.array([0.05, 0.1])}
+    paths = [
+        figures.save_figure(fig_impact_potential(omegas, ["ca"], ""), tmp_path / d, "f")
+        for d in ("a", "b")
+    ]
+    for first, second in zip(*paths, strict=True):
+        assert first.read_bytes() == second.read_bytes(), first.name
+    assert b"CreationDate" not in paths[0][1].read_bytes()
