@@ -58,7 +58,7 @@ from analysis.figures import (
     fig_safe_collisions,
     save_figure,
 )
-from analysis.records import GridKey
+from analysis.records import TrialKey
 from analysis.report import (
     ReportInputs,
     analysis_run,
@@ -262,10 +262,10 @@ def run(args: argparse.Namespace, command: str) -> int:
     notes: list[str] = []
     if snapshot is not None:
         casi_rec = collection.records[
-            GridKey(snapshot.env, snapshot.human, snapshot.casi, snapshot.trial)
+            TrialKey(snapshot.env, snapshot.human, snapshot.casi, snapshot.trial)
         ]
         ca_rec = collection.records[
-            GridKey(snapshot.env, snapshot.human, snapshot.ca, snapshot.trial)
+            TrialKey(snapshot.env, snapshot.human, snapshot.ca, snapshot.trial)
         ]
         fig, notes = fig4_snapshot(casi_rec, ca_rec, snapshot)
         figures += save_figure(fig, out_dir, "fig4_snapshot")

@@ -41,10 +41,10 @@ import pandas as pd
 
 from analysis.collect import InputError, gather
 from analysis.records import (
-    GridKey,
+    LoadedRecord,
     NearContacts,
     RecordError,
-    TrialRecord,
+    TrialKey,
     load_contacts,
     relative_path,
 )
@@ -91,7 +91,7 @@ class ContactMarginError(ValueError):
 class CollisionEvent:
     """One collision transition recomputed from the trajectory."""
 
-    key: GridKey
+    key: TrialKey
     step: int
     n_substeps: int
     first_substep: int
@@ -109,7 +109,7 @@ class CollisionEvent:
 class Disagreement:
     """A difference between the recomputation and what the trial wrote (an audit error)."""
 
-    key: GridKey
+    key: TrialKey
     path: Path
     step: int | None
     field: str
@@ -118,7 +118,7 @@ class Disagreement:
 
 
 def recompute_collisions(
-    key: GridKey,
+    key: TrialKey,
     contacts: NearContacts,
     params: SafetyParameters,
     threshold: float,
@@ -189,7 +189,7 @@ def _close(a: float, b: float, atol: float = IMPACT_ATOL) -> bool:
 
 
 def compare_with_record(
-    record: TrialRecord, events: Sequence[CollisionEvent], contacts: NearContacts
+    record: LoadedRecord, events: Sequence[CollisionEvent], contacts: NearContacts
 ) -> list[Disagreement]:
     """Compare recomputed collisions with the record's per-step fields and summary.
 
@@ -277,7 +277,7 @@ def compare_with_record(
 class RecordAudit:
     """Audit of one record."""
 
-    record: TrialRecord
+    record: LoadedRecord
     params: SafetyParameters
     events: tuple[CollisionEvent, ...]
     disagreements: tuple[Disagreement, ...]
@@ -285,7 +285,7 @@ class RecordAudit:
 
 
 def audit_record(
-    record: TrialRecord, contacts: NearContacts, omega_max: float | None = None
+    record: LoadedRecord, contacts: NearContacts, omega_max: float | None = None
 ) -> RecordAudit:
     """Recompute and check the collisions of one ok record.
 
@@ -343,7 +343,7 @@ class AuditResult:
 
 
 def audit_records(
-    records: Sequence[TrialRecord], omega_max: float | None = None, root: Path | None = None
+    records: Sequence[LoadedRecord], omega_max: float | None = None, root: Path | None = None
 ) -> AuditResult:
     """Audit every ok record (I/O: reads each ``trajectory.npz`` of a raw directory).
 

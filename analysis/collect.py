@@ -19,16 +19,17 @@ import pandas as pd
 from analysis.compact import is_compact, load_compact_records
 from analysis.records import (
     RECORD_FILE,
-    GridKey,
+    LoadedManifest,
+    LoadedRecord,
     LoadResult,
-    Manifest,
     RecordError,
     RecordProblem,
-    TrialRecord,
     load_manifest,
     load_records,
     relative_path,
 )
+from records import BOOKKEEPING_KEYS, TrialKey, trial_dir
+from records import config_differences as differing_keys
 
 KEY_COLUMNS = ("env", "human", "planner", "trial")
 PAIR_COLUMNS = ("env", "human", "trial")
@@ -36,9 +37,7 @@ PAIR_COLUMNS = ("env", "human", "trial")
 STATUS_MISSING = "missing"
 
 CONFIG_KEYS_PER_TRIAL = frozenset(
-    {"trial", "seed", "experiment", "job", "output_dir"}
-    # pipeline.record.BOOKKEEPING_KEYS (left out of config_hash by the writer):
-    | {"results_dir", "experiment_name", "hydra", "workers", "progress"}
+    {"trial", "seed", "experiment", "job", "output_dir"} | BOOKKEEPING_KEYS
 )
 """Config key names allowed to differ between the trials of one (env, behaviour, planner):
 they identify the trial or the run, not the method."""
@@ -74,7 +73,7 @@ TRIAL_COLUMNS = (
 class Duplicate:
     """Several record files that declare the same grid key; ``used`` is the one analysed."""
 
-    key: GridKey
+    key: TrialKey
     used: Path
     set_aside: tuple[Path, ...]
 
@@ -84,7 +83,7 @@ class PathMismatch:
     """A record whose declared key does not match where it lies in the directory layout."""
 
     path: Path
-    key: GridKey
+    key: TrialKey
 
 
 @dataclass(frozen=True)
@@ -153,23 +152,23 @@ class Collection:
     """The records of one sweep, checked against its manifest."""
 
     root: Path
-    manifest: Manifest | None
-    records: Mapping[GridKey, TrialRecord]
-    expected: tuple[GridKey, ...]
-    missing: tuple[GridKey, ...]
-    unexpected: tuple[GridKey, ...]
+    manifest: LoadedManifest | None
+    records: Mapping[TrialKey, LoadedRecord]
+    expected: tuple[TrialKey, ...]
+    missing: tuple[TrialKey, ...]
+    unexpected: tuple[TrialKey, ...]
     duplicates: tuple[Duplicate, ...]
     problems: tuple[RecordProblem, ...]
     path_mismatches: tuple[PathMismatch, ...]
     mixed: tuple[MixedProvenance, ...]
 
     @property
-    def ok_records(self) -> list[TrialRecord]:
+    def ok_records(self) -> list[LoadedRecord]:
         """Records with status ok, in key order."""
         return [r for k, r in sorted(self.records.items()) if r.ok]
 
     @property
-    def failed(self) -> list[TrialRecord]:
+    def failed(self) -> list[LoadedRecord]:
         """Records with status failed, in key order."""
         return [r for k, r in sorted(self.records.items()) if not r.ok]
 
@@ -193,46 +192,24 @@ class Collection:
 
     def expected_per_cell(self) -> dict[tuple[str, str, str], int]:
         """Expected number of trials per (env, human, planner); from the manifest if any."""
-        keys: Iterable[GridKey] = self.expected if self.manifest is not None else self.records
+        keys: Iterable[TrialKey] = self.expected if self.manifest is not None else self.records
         counts: dict[tuple[str, str, str], int] = defaultdict(int)
         for key in keys:
             counts[(key.env, key.human, key.planner)] += 1
         return dict(counts)
 
 
-def canonical_record_path(root: Path, key: GridKey) -> Path:
-    """Where the record of ``key`` lies: ``DIR/<env>/<human>/<planner>/trial_<kk>/record.json``.
-
-    Parameters
-    ----------
-    root
-        The sweep directory.
-    key
-        The trial key.
-
-    Returns
-    -------
-    Path
-        The expected path.
-    """
-    return root / key.env / key.human / key.planner / f"trial_{key.trial:02d}" / RECORD_FILE
+def canonical_record_path(root: Path, key: TrialKey) -> Path:
+    """Where the record of ``key`` lies (:func:`records.trial_dir`, then ``record.json``)."""
+    return trial_dir(root, key) / RECORD_FILE
 
 
-def _choose(root: Path, key: GridKey, records: Sequence[TrialRecord]) -> TrialRecord:
+def _choose(root: Path, key: TrialKey, records: Sequence[LoadedRecord]) -> LoadedRecord:
     canonical = canonical_record_path(root, key)
     for record in records:
         if record.path == canonical:
             return record
     return sorted(records, key=lambda r: str(r.path))[0]
-
-
-def _flatten(config: Any, prefix: str = "") -> dict[str, Any]:
-    if isinstance(config, Mapping):
-        out: dict[str, Any] = {}
-        for name, value in config.items():
-            out.update(_flatten(value, f"{prefix}.{name}" if prefix else str(name)))
-        return out
-    return {prefix: config}
 
 
 def config_differences(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
@@ -247,25 +224,12 @@ def config_differences(a: Mapping[str, Any], b: Mapping[str, Any]) -> list[str]:
     -------
     list of str
         Sorted dotted paths that differ (present in one only, or with different values), except
-        those whose last component is in :data:`CONFIG_KEYS_PER_TRIAL`.
+        those whose first or last component is in :data:`CONFIG_KEYS_PER_TRIAL`.
     """
-    flat_a, flat_b = _flatten(a), _flatten(b)
-    out = []
-    for path in sorted(set(flat_a) | set(flat_b)):
-        if (
-            path.split(".")[-1] in CONFIG_KEYS_PER_TRIAL
-            or path.split(".")[0] in CONFIG_KEYS_PER_TRIAL
-        ):
-            continue
-        if flat_a.get(path, _ABSENT) != flat_b.get(path, _ABSENT):
-            out.append(path)
-    return out
+    return [key for key, _, _ in differing_keys(a, b, CONFIG_KEYS_PER_TRIAL)]
 
 
-_ABSENT = object()
-
-
-def find_mixed_provenance(records: Sequence[TrialRecord]) -> list[MixedProvenance]:
+def find_mixed_provenance(records: Sequence[LoadedRecord]) -> list[MixedProvenance]:
     """Find records from different code versions, experiments or configs (S10).
 
     Parameters
@@ -300,11 +264,11 @@ def find_mixed_provenance(records: Sequence[TrialRecord]) -> list[MixedProvenanc
                     tuple(p for paths in sorted(groups.values(), key=len) for p in paths),
                 )
             )
-    cells: dict[tuple[str, str, str], list[TrialRecord]] = defaultdict(list)
+    cells: dict[tuple[str, str, str], list[LoadedRecord]] = defaultdict(list)
     for record in records:
         cells[(record.key.env, record.key.human, record.key.planner)].append(record)
     for cell, members in sorted(cells.items()):
-        by_hash: dict[str, list[TrialRecord]] = defaultdict(list)
+        by_hash: dict[str, list[LoadedRecord]] = defaultdict(list)
         for record in members:
             by_hash[record.config_hash].append(record)
         if len(by_hash) <= 1:
@@ -329,7 +293,7 @@ def find_mixed_provenance(records: Sequence[TrialRecord]) -> list[MixedProvenanc
     return out
 
 
-def collect(loaded: LoadResult, manifest: Manifest | None) -> Collection:
+def collect(loaded: LoadResult, manifest: LoadedManifest | None) -> Collection:
     """Match the loaded records against the manifest.
 
     Parameters
@@ -345,13 +309,13 @@ def collect(loaded: LoadResult, manifest: Manifest | None) -> Collection:
         One record per key (duplicates resolved and reported), missing / unexpected keys, path
         mismatches and mixed-provenance findings.
     """
-    by_key: dict[GridKey, list[TrialRecord]] = defaultdict(list)
+    by_key: dict[TrialKey, list[LoadedRecord]] = defaultdict(list)
     mismatches = []
     for record in loaded.records:
         by_key[record.key].append(record)
         if record.path != canonical_record_path(loaded.root, record.key):
             mismatches.append(PathMismatch(record.path, record.key))
-    chosen: dict[GridKey, TrialRecord] = {}
+    chosen: dict[TrialKey, LoadedRecord] = {}
     duplicates = []
     for key, group in sorted(by_key.items()):
         used = _choose(loaded.root, key, group)
@@ -381,7 +345,7 @@ def collect(loaded: LoadResult, manifest: Manifest | None) -> Collection:
     )
 
 
-def _row(record: TrialRecord, n_files: int, root: Path) -> dict[str, Any]:
+def _row(record: LoadedRecord, n_files: int, root: Path) -> dict[str, Any]:
     summary = record.summary
     row: dict[str, Any] = {
         "env": record.key.env,

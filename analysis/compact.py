@@ -30,7 +30,7 @@ Exit status: 0 written; 2 unusable input (no records, unreadable records without
 from __future__ import annotations
 
 import argparse
-import copy
+import dataclasses
 import gzip
 import hashlib
 import io
@@ -46,16 +46,17 @@ from typing import Any
 
 import numpy as np
 
+import records
 from analysis.records import (
     CONTACT_MARGIN,
     MANIFEST_FILE,
+    LoadedRecord,
     LoadResult,
     NearContacts,
     RecordError,
     RecordProblem,
-    TrialRecord,
     find_record_paths,
-    load_trajectory,
+    load_record,
     near_contacts,
     parse_record,
     relative_path,
@@ -136,29 +137,36 @@ def common_config(configs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     }
 
 
-def trim_record(data: Mapping[str, Any]) -> dict[str, Any]:
-    """A copy of a decoded ``record.json`` without ``config`` and :data:`DROPPED_STEP_FIELDS`.
+def _drop(node: Any, path: tuple[str, ...]) -> Any:
+    """``node`` with the field at ``path`` set to its default (optional fields, left out)."""
+    head, rest = path[0], path[1:]
+    if rest:
+        child = getattr(node, head)
+        return node if child is None else replace(node, **{head: _drop(child, rest)})
+    (spec,) = [f for f in dataclasses.fields(node) if f.name == head]
+    return replace(node, **{head: spec.default})
+
+
+def trim_record(record: records.TrialRecord) -> dict[str, Any]:
+    """The JSON of a record without ``config`` and without :data:`DROPPED_STEP_FIELDS`.
 
     Parameters
     ----------
-    data
-        The decoded record.
+    record
+        The record.
 
     Returns
     -------
     dict
-        The kept part (a deep copy).
+        What a trial line keeps (:mod:`records.codec` leaves the dropped, optional fields out).
     """
-    out = {key: copy.deepcopy(value) for key, value in data.items() if key != "config"}
-    for step in out.get("steps") or []:
-        if not isinstance(step, dict):
-            continue
+    steps = []
+    for step in record.steps:
         for path in DROPPED_STEP_FIELDS:
-            node: Any = step
-            for part in path[:-1]:
-                node = node.get(part) if isinstance(node, dict) else None
-            if isinstance(node, dict):
-                node.pop(path[-1], None)
+            step = _drop(step, path)
+        steps.append(step)
+    out = records.TrialRecord.to_json(replace(record, steps=tuple(steps)))
+    del out["config"]
     return out
 
 
@@ -264,8 +272,8 @@ def decode_contacts(
 
 def decode_trial(
     line: Mapping[str, Any], header: Mapping[str, Any], root: Path, path: Path, number: int
-) -> TrialRecord:
-    """One trial line of a condition file back into a :class:`~analysis.records.TrialRecord`.
+) -> LoadedRecord:
+    """One trial line of a condition file back into a :class:`~analysis.records.LoadedRecord`.
 
     Parameters
     ----------
@@ -282,7 +290,7 @@ def decode_trial(
 
     Returns
     -------
-    TrialRecord
+    LoadedRecord
         The record, with ``contacts`` (or ``trajectory_problem``) and ``stored_in`` set.
 
     Raises
@@ -379,7 +387,7 @@ def read_marker(root: Path) -> dict[str, Any]:
     return marker
 
 
-def read_condition_file(path: Path, root: Path) -> list[TrialRecord]:
+def read_condition_file(path: Path, root: Path) -> list[LoadedRecord]:
     """Every trial record of one ``<planner>.jsonl.gz``.
 
     Parameters
@@ -391,7 +399,7 @@ def read_condition_file(path: Path, root: Path) -> list[TrialRecord]:
 
     Returns
     -------
-    list of TrialRecord
+    list of LoadedRecord
         In file order.
 
     Raises
@@ -455,17 +463,17 @@ def load_compact_records(root: Path) -> LoadResult:
     unlisted = sorted(present - set(listed))
     if unlisted:
         raise RecordError(root / MARKER_FILE, f"does not list the condition files {unlisted}")
-    records: list[TrialRecord] = []
+    found: list[LoadedRecord] = []
     for name in sorted(listed):
         path = root / name
         if not path.is_file():
             raise RecordError(root / MARKER_FILE, f"lists {name}, which is missing")
-        records.extend(read_condition_file(path, root))
+        found.extend(read_condition_file(path, root))
     problems = tuple(
         RecordProblem(root / str(p["path"]), str(p["message"])) for p in marker.get("problems", [])
     )
-    records.sort(key=lambda r: r.path)
-    return LoadResult(root, tuple(records), problems, n_other_files=0)
+    found.sort(key=lambda r: r.path)
+    return LoadResult(root, tuple(found), problems, n_other_files=0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -488,19 +496,14 @@ class CompactionResult:
 
 @dataclass(frozen=True)
 class _Source:
-    data: dict[str, Any]
-    record: TrialRecord
+    record: LoadedRecord
     relative: str
     contacts: NearContacts | None
     problem: str | None
 
 
 def _read_source(root: Path, path: Path, margin: float) -> _Source:
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise RecordError(path, f"cannot be read as JSON ({exc})") from None
-    record = parse_record(data, path)
+    record = load_record(path)
     contacts: NearContacts | None = None
     problem: str | None = None
     if record.ok:
@@ -511,10 +514,10 @@ def _read_source(root: Path, path: Path, margin: float) -> _Source:
                 f"{margin:g} m; the compact form could not show its collisions"
             )
         try:
-            contacts = near_contacts(load_trajectory(record.trajectory_path), margin)
+            contacts = near_contacts(records.read_trajectory(record.trajectory_path), margin)
         except RecordError as exc:
             problem = exc.detail
-    return _Source(data, record, relative_path(path, root), contacts, problem)
+    return _Source(record, relative_path(path, root), contacts, problem)
 
 
 def _gzip(text: str) -> bytes:
@@ -548,7 +551,7 @@ def _condition_text(sources: Sequence[_Source], out: Path, name: str) -> str:
             "source_path": source.relative,
             "config_sha256": config_digest(config),
             "config_own": {k: config[k] for k in sorted(config) if k not in common},
-            "record": trim_record(source.data),
+            "record": trim_record(source.record),
             "contacts": (
                 None if source.contacts is None else encode_contacts(source.contacts, first_time)
             ),
@@ -563,8 +566,8 @@ def _condition_text(sources: Sequence[_Source], out: Path, name: str) -> str:
 def _verify(text: str, header: Mapping[str, Any], source: _Source, path: Path, n: int) -> None:
     """Decode a freshly encoded line and check it gives back the kept record and contacts."""
     decoded = decode_trial(json.loads(text), json.loads(_canonical(header)), path.parent, path, n)
-    expected = trim_record(source.data) | {"config": source.data["config"]}
-    got = json.loads(text)["record"] | {"config": decoded.config}
+    expected = trim_record(source.record) | {"config": source.record.config}
+    got = trim_record(decoded) | {"config": decoded.config}
     if _canonical(got) != _canonical(expected):
         raise CompactError(f"{source.relative}: the compact record does not decode to the original")
     if (decoded.contacts is None) != (source.contacts is None):

@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from analysis.collect import Collection, mean_and_se
-from analysis.records import GridKey, TrialRecord, config_value
+from analysis.records import LoadedRecord, TrialKey, config_value
 from analysis.tables import human_label, order_envs, order_humans, planner_label
 
 GRID_CENTRE_MIN = -0.1
@@ -506,7 +506,7 @@ class Snapshot:
     reason: str
 
 
-def _intrusion(record: TrialRecord, step: int) -> float:
+def _intrusion(record: LoadedRecord, step: int) -> float:
     """Smallest ``(pR^t - c^t)^T Q^-1 (pR^t - c^t)`` of a feasible plan (< 1: it enters E_p^t)."""
     s = record.steps[step]
     if s.plan is None or s.plan_status != "feasible":
@@ -514,13 +514,13 @@ def _intrusion(record: TrialRecord, step: int) -> float:
     return min(
         (
             ell.normalised_distance(point)
-            for ell, point in zip(s.position_ellipsoids, s.plan.robot_position, strict=False)
+            for ell, point in zip(s.ellipsoids.position, s.plan.robot_position, strict=False)
         ),
         default=float("inf"),
     )
 
 
-def _enters_ellipsoid(record: TrialRecord, step: int) -> bool:
+def _enters_ellipsoid(record: LoadedRecord, step: int) -> bool:
     return _intrusion(record, step) < 1.0
 
 
@@ -561,7 +561,7 @@ def choose_snapshot(
     for key in sorted(records, key=lambda k: (env_rank[k.env], human_rank[k.human], k.trial)):
         if key.planner != casi:
             continue
-        other = GridKey(key.env, key.human, ca, key.trial)
+        other = TrialKey(key.env, key.human, ca, key.trial)
         both = (records[key], records.get(other))
         if all(r is not None and r.ok and r.steps for r in both):
             candidates.append((key, records[key], records[other]))
@@ -736,7 +736,7 @@ def label_positions(outlines: Sequence[np.ndarray]) -> list[np.ndarray]:
     return placed
 
 
-def snapshot_extent(records: Sequence[TrialRecord], steps: Sequence[int]) -> tuple[float, float]:
+def snapshot_extent(records: Sequence[LoadedRecord], steps: Sequence[int]) -> tuple[float, float]:
     """Square view (low, high) that shows the human's box and everything Fig. 4 draws.
 
     Parameters
@@ -762,7 +762,7 @@ def snapshot_extent(records: Sequence[TrialRecord], steps: Sequence[int]) -> tup
     ]
     for record, step in zip(records, steps, strict=True):
         s = record.steps[step]
-        points += [ellipse_outline(e.centre, e.shape) for e in s.position_ellipsoids]
+        points += [ellipse_outline(e.centre, e.shape) for e in s.ellipsoids.position]
         if s.plan is not None:
             points.append(np.asarray(s.plan.robot_position, dtype=float).reshape(-1, 2))
         points.append(np.vstack([s.robot_position, s.human_position]))
@@ -775,7 +775,7 @@ def snapshot_extent(records: Sequence[TrialRecord], steps: Sequence[int]) -> tup
 
 
 def _draw_snapshot(
-    ax: Axes, record: TrialRecord, step: int, initial_inputs: np.ndarray | None = None
+    ax: Axes, record: LoadedRecord, step: int, initial_inputs: np.ndarray | None = None
 ) -> list[str]:
     """Draw one planner's panel; returns notes on what could not be drawn."""
     notes = []
@@ -810,8 +810,8 @@ def _draw_snapshot(
             )
         )
     s = record.steps[step]
-    outlines = [ellipse_outline(ell.centre, ell.shape) for ell in s.position_ellipsoids]
-    for t, (ell, outline) in enumerate(zip(s.position_ellipsoids, outlines, strict=True)):
+    outlines = [ellipse_outline(ell.centre, ell.shape) for ell in s.ellipsoids.position]
+    for t, (ell, outline) in enumerate(zip(s.ellipsoids.position, outlines, strict=True)):
         colour = ELLIPSOID_COLOURS[min(t, len(ELLIPSOID_COLOURS) - 1)]
         ax.fill(outline[:, 0], outline[:, 1], color=colour, alpha=0.12)
         ax.plot(outline[:, 0], outline[:, 1], color=colour, lw=1.3, label=f"$E_p^{t + 1}$")
@@ -827,7 +827,7 @@ def _draw_snapshot(
             va="center",
             bbox={"boxstyle": "circle,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.8},
         )
-    if not s.position_ellipsoids:
+    if not s.ellipsoids.position:
         notes.append("no ellipsoids recorded at this step")
     if initial_inputs is not None and len(initial_inputs):
         ax.plot(
@@ -880,8 +880,8 @@ def _draw_snapshot(
 
 
 def fig4_snapshot(
-    casi_record: TrialRecord,
-    ca_record: TrialRecord,
+    casi_record: LoadedRecord,
+    ca_record: LoadedRecord,
     snapshot: Snapshot,
     initial_inputs: np.ndarray | None = None,
 ) -> tuple[Figure, list[str]]:

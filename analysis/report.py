@@ -421,7 +421,7 @@ def provenance_section(inputs: ReportInputs) -> list[str]:
     versions: dict[str, Counter[str]] = {}
     for r in records:
         for name, version in r.provenance.packages.items():
-            versions.setdefault(name, Counter())[version] += 1
+            versions.setdefault(name, Counter())[str(version)] += 1
     if versions:
         lines += ["", "| Package | version(s) in the records |", "|---|---|"]
         for name in sorted(versions):

@@ -89,16 +89,16 @@ def main(argv: list[str] | None = None) -> None:
                     [f"env={env}", f"human={human}", f"planner={planner}", f"trial={trial}"]
                 )
                 tic = time.perf_counter()
-                record = trial_module.run_trial(settings).record
+                outcome = trial_module.run_trial(settings)
                 trial_walls.append(time.perf_counter() - tic)
-                n_itr[planner].append(record["summary"]["n_itr"])
-                for k, step in enumerate(record["steps"]):
+                n_itr[planner].append(outcome.summary.n_itr)
+                for k, step in enumerate(outcome.steps):
                     if planner not in first_solve and k == 0:
-                        first_solve[planner] = step["plan_time"]
+                        first_solve[planner] = step.plan_time
                         continue
-                    plan_times[planner].append(step["plan_time"])
-                    iterations[planner].append(step["iterations"])
-                    feasible[planner].append(step["plan_status"] == "feasible")
+                    plan_times[planner].append(step.plan_time)
+                    iterations[planner].append(step.iterations)
+                    feasible[planner].append(step.plan_status == "feasible")
 
     info = environment_info()
     print(f"machine: {info['platform']}, {os.cpu_count()} cores, Python {info['python']}")

@@ -28,6 +28,7 @@ from envs2d.world import WorldParams
 from pipeline.ellipsoids import ReachabilityParams
 from pipeline.planner import PlannerSpec, RobotParams, SolverOptions
 from pipeline.safety import SafetyParams
+from records import TrialKey
 
 #: Config groups and the file each choice comes from (``conf/<group>/<choice>.yaml``).
 GROUPS = (
@@ -143,25 +144,13 @@ class PlannerConfig:
 
 
 @dataclass(frozen=True)
-class TrialKey:
-    """Where a trial sits in the grid (S1.5)."""
-
-    experiment: str
-    env: str
-    human: str
-    planner: str
-    trial: int
-
-    def as_dict(self) -> dict[str, Any]:
-        """Plain mapping for the record."""
-        return dataclasses.asdict(self)
-
-
-@dataclass(frozen=True)
 class TrialSettings:
     """Everything one trial needs, validated (S7)."""
 
     key: TrialKey
+    """Where the trial sits in the grid (S1.5)."""
+    experiment: str
+    """The experiment's name (``experiment_name``)."""
     base_seed: int
     environment: Environment
     behaviour: HumanBehaviour
@@ -418,7 +407,6 @@ def build_settings(
         robot_position=robot.start,
     )
     key = TrialKey(
-        experiment=str(config.get("experiment_name", "single")),
         env=environment.name,
         human=behaviour.name,
         planner=planner_config.name,
@@ -426,6 +414,7 @@ def build_settings(
     )
     return TrialSettings(
         key=key,
+        experiment=str(config.get("experiment_name", "single")),
         base_seed=seed,
         environment=environment,
         behaviour=behaviour,

@@ -2,45 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
-from typing import Any
-
 import numpy as np
 
 from pipeline.safety import SafetyParams, impact_potential
-
-
-@dataclass(frozen=True)
-class CollisionEvent:
-    """One collision transition: a 1-s step with at least one colliding sub-step (S8).
-
-    Attributes
-    ----------
-    n_substeps : int
-        Colliding sub-steps (``||pR - pH|| < collision_distance``).
-    first_time : float
-        Time within the step of the first colliding sub-step, in s.
-    min_distance : float
-        Smallest robot-human distance over the colliding sub-steps, in m.
-    max_impact_potential : float
-        Largest ``Omega(vR, vH)`` over the colliding sub-steps (S5), so any other threshold can
-        be applied later.
-    max_relative_speed : float
-        Largest ``||vR - vH||`` over the colliding sub-steps, in m/s.
-    safe : bool
-        ``max_impact_potential <= Omega_max`` (the planner's own; 0.3 for CA).
-    """
-
-    n_substeps: int
-    first_time: float
-    min_distance: float
-    max_impact_potential: float
-    max_relative_speed: float
-    safe: bool
-
-    def as_dict(self) -> dict[str, Any]:
-        """Plain mapping for the record."""
-        return asdict(self)
+from records import Collision
 
 
 def judge_step(
@@ -51,7 +16,7 @@ def judge_step(
     robot_velocity: np.ndarray,
     collision_distance: float,
     impact: SafetyParams,
-) -> CollisionEvent | None:
+) -> Collision | None:
     """Judge one step's sub-step trajectory (S8).
 
     Parameters
@@ -68,8 +33,9 @@ def judge_step(
 
     Returns
     -------
-    CollisionEvent or None
-        None if no sub-step collides.
+    records.Collision or None
+        The collision transition (fields in :class:`records.Collision`); None if no sub-step
+        collides.
     """
     distance = np.linalg.norm(robot_position[1:] - human_position[1:], axis=1)
     colliding = distance < collision_distance
@@ -86,7 +52,7 @@ def judge_step(
     )
     relative = np.linalg.norm(robot_velocity[1:][colliding] - human_velocity[1:][colliding], axis=1)
     max_omega = float(omega.max())
-    return CollisionEvent(
+    return Collision(
         n_substeps=int(colliding.sum()),
         first_time=float(time[1:][colliding][0]),
         min_distance=float(distance[colliding].min()),

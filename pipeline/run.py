@@ -15,6 +15,7 @@ import os
 for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
+import dataclasses  # noqa: E402
 import logging  # noqa: E402
 from typing import Any, cast  # noqa: E402
 
@@ -22,6 +23,7 @@ import hydra  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
+import records  # noqa: E402
 from pipeline import record as rec  # noqa: E402
 from pipeline.config import TrialSettings, build_settings, group_sources  # noqa: E402
 from pipeline.trial import execute  # noqa: E402
@@ -39,17 +41,18 @@ def settings_from_hydra(cfg: DictConfig) -> TrialSettings:
 
 def run_one(settings: TrialSettings, skip_done: bool = True) -> dict[str, Any]:
     """Run a trial unless an ``ok`` record of the same config exists (and ``skip_done``)."""
-    key = settings.key
-    directory = rec.trial_dir(settings.results_dir, key.env, key.human, key.planner, key.trial)
-    config_hash = rec.config_hash(settings.config)
-    if skip_done and rec.is_done(directory, config_hash, settings.loop.store_trajectory):
-        return {"status": "skipped", "dir": str(directory)}
+    directory = rec.trial_dir(settings)
+    if skip_done:
+        found = records.check_trial(directory, settings.key)
+        if found.state == "ok" and found.record is not None:
+            if found.record.config_hash == records.config_hash(settings.config):
+                return {"status": "skipped", "dir": str(directory)}
     record = execute(settings)
-    out: dict[str, Any] = {"status": record["status"], "dir": str(directory)}
-    if record["status"] == rec.STATUS_OK:
-        out.update(record["summary"])
-    else:
-        out["error"] = record["error"]["message"]
+    out: dict[str, Any] = {"status": record.status, "dir": str(directory)}
+    if record.summary is not None:
+        out.update(dataclasses.asdict(record.summary))
+    elif record.error is not None:
+        out["error"] = record.error.message
     return out
 
 

@@ -4,14 +4,16 @@
     python -m pipeline.status DIR --json     (the same, machine-readable)
 
 It only reads: ``DIR/manifest.json``, each expected trial's ``record.json`` and
-``DIR/sweep_summary.json``. Records are written atomically (write-then-rename, see
-:mod:`pipeline.record`), so a record that exists is complete, and the command gives a true count
-while the sweep runs. Temporary files of a write in progress are never counted.
+``trajectory.npz`` and ``DIR/sweep_summary.json``. Records are written atomically
+(write-then-rename, see :mod:`records.files`), so a record that exists is complete, and the
+command gives a true count while the sweep runs. Temporary files of a write in progress are
+never counted.
 
 Every expected trial is in exactly one state:
 
 ``ok``
-    an ``ok`` record;
+    an ``ok`` record that passes :func:`records.check_trial` (schema, summary consistent with
+    its steps and its trajectory);
 ``failed``
     a ``failed`` record (listed with its error);
 ``pending``
@@ -20,7 +22,9 @@ Every expected trial is in exactly one state:
 ``missing``
     no record although the sweep that wrote the manifest has finished;
 ``unreadable``
-    a ``record.json`` that does not parse (never written by this code; listed by path).
+    a ``record.json`` that does not parse under the schema, or an ok record that is not
+    consistent with its trajectory or its own steps (never written by this code; listed with
+    the reason).
 
 Records under ``DIR`` whose trial is not in the manifest are counted as ``unexpected``.
 """
@@ -36,8 +40,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from pipeline import record as rec
-from pipeline.manifest import SUMMARY_FILE, read_manifest
+import records
+from pipeline.manifest import read_manifest
 
 #: States of an expected trial, in display order.
 STATES = ("ok", "failed", "pending", "missing", "unreadable")
@@ -115,30 +119,25 @@ class SweepStatus:
 _ERROR_CHARS = 240
 
 
-def _error_line(record: dict[str, Any]) -> str:
-    error = record.get("error") or {}
-    lines = [x.strip() for x in str(error.get("message", "")).splitlines() if x.strip()]
-    text = f"{error.get('type', 'Error')}: {' / '.join(lines[:2])}"
+def _error_line(error: records.TrialError | None) -> str:
+    message = "" if error is None else error.message
+    lines = [x.strip() for x in message.splitlines() if x.strip()]
+    text = f"{'Error' if error is None else error.type}: {' / '.join(lines[:2])}"
     return text if len(text) <= _ERROR_CHARS else text[: _ERROR_CHARS - 3] + "..."
 
 
-def _state(directory: Path, finished: bool) -> tuple[str, str | None]:
-    path = directory / rec.RECORD_FILE
-    if not path.is_file():
+def _state(check: records.TrialCheck, finished: bool) -> tuple[str, str | None]:
+    if check.state == "absent":
         return ("missing" if finished else "pending"), None
-    record = rec.read_record(directory)
-    if record is None:
-        return "unreadable", f"{path}: not a valid record"
-    if record.get("status") == rec.STATUS_OK:
-        return "ok", None
-    if record.get("status") == rec.STATUS_FAILED:
-        return "failed", _error_line(record)
-    return "unreadable", f"{path}: unknown status {record.get('status')!r}"
+    if check.state == "invalid":
+        return "unreadable", check.reason
+    if check.state == "failed":
+        return "failed", _error_line(None if check.record is None else check.record.error)
+    return "ok", None
 
 
 def _count_unexpected(results_dir: Path, expected: set[Path]) -> int:
-    # Layout DIR/<env>/<human>/<planner>/trial_<kk>/record.json (docs/design.md).
-    found = {p.parent for p in results_dir.glob(f"*/*/*/trial_*/{rec.RECORD_FILE}")}
+    found = {p.parent for p in records.record_paths(results_dir)}
     return len(found - expected)
 
 
@@ -161,9 +160,9 @@ def sweep_status(results_dir: str | Path) -> SweepStatus:
     """
     root = Path(results_dir)
     manifest = read_manifest(root)
-    created_at = str(manifest.get("created_at", ""))
+    created_at = manifest.created_at or ""
     finished = False
-    summary_path = root / SUMMARY_FILE
+    summary_path = root / records.SUMMARY_FILE
     if summary_path.is_file():
         try:
             summary = json.loads(summary_path.read_text())
@@ -174,21 +173,15 @@ def sweep_status(results_dir: str | Path) -> SweepStatus:
     states: list[TrialState] = []
     directories: set[Path] = set()
     planners: dict[str, None] = {}
-    for entry in manifest["trials"]:
-        env, human, planner, trial = (
-            str(entry["env"]),
-            str(entry["human"]),
-            str(entry["planner"]),
-            int(entry["trial"]),
-        )
-        planners[planner] = None
-        directory = rec.trial_dir(root, env, human, planner, trial)
+    for key in manifest.trials:
+        planners[key.planner] = None
+        directory = records.trial_dir(root, key)
         directories.add(directory)
-        state, error = _state(directory, finished)
-        states.append(TrialState(env, human, planner, trial, state, error))
+        state, error = _state(records.check_trial(directory, key), finished)
+        states.append(TrialState(key.env, key.human, key.planner, key.trial, state, error))
     return SweepStatus(
         results_dir=root,
-        experiment=str(manifest.get("experiment", "?")),
+        experiment=manifest.experiment,
         created_at=created_at,
         finished=finished,
         trials=tuple(states),

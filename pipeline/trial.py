@@ -1,34 +1,34 @@
 """One closed-loop trial (S7) and its record (docs/design.md, "The trial record").
 
 :func:`run_trial` is pure computation: settings and a built planner in, a :class:`TrialOutcome`
-(the record as plain data plus the sub-step trajectory arrays) out. Writing it to disk is
-:func:`write_outcome`; running it safely (a failing trial still leaves a ``failed`` record) is
-:func:`execute`.
+(the steps, the summary and the sub-step trajectory, typed by :mod:`records.schema`) out.
+:mod:`pipeline.record` assembles the record and writes it; running a trial safely (a failing
+trial still leaves a ``failed`` record) is :func:`execute`.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import functools
+import hashlib
 import time
-import traceback
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+import records
 from envs2d.dataset import initial_dataset
 from envs2d.grid import Grid
 from envs2d.mdp import Policy, solve_policy
 from envs2d.world import World
 from pipeline import record as rec
 from pipeline.config import TrialSettings
-from pipeline.ellipsoids import contains
+from pipeline.ellipsoids import Ellipsoid, contains
 from pipeline.gp import GPPosterior, fit_hyperparameters
-from pipeline.metrics import CollisionEvent, judge_step
+from pipeline.metrics import judge_step
 from pipeline.planner import Planner, PlannerSpec, RecedingHorizon, rollout
-from pipeline.provenance import code_version, environment_info, utc_now
+from pipeline.provenance import utc_now
 from pipeline.seeds import trial_generators, trial_seed
 
 #: Trajectory arrays written per trial, each ``(n_steps, S + 1, 2)``.
@@ -37,10 +37,16 @@ TRAJECTORY_KEYS = ("human_position", "human_velocity", "robot_position", "robot_
 
 @dataclass(frozen=True)
 class TrialOutcome:
-    """A finished trial: its record (plain JSON-able data) and sub-step trajectory arrays."""
+    """What one trial computed (S7, S8); :func:`pipeline.record.ok_record` makes it a record."""
 
-    record: dict[str, Any]
-    trajectory: dict[str, np.ndarray]
+    seed: int
+    """The trial's seed (S1.5)."""
+    gp: records.GPRecord
+    steps: tuple[records.Step, ...]
+    summary: records.Summary
+    trajectory: records.Trajectory
+    started_at: str
+    finished_at: str
 
 
 #: Built planners of this process, by the text of their spec (specs hold dicts: unhashable).
@@ -65,12 +71,20 @@ def _policy(environment: Any, grid: Grid, mdp: Any) -> Policy:
     return solve_policy(grid, environment, mdp)
 
 
-def _vector(x: np.ndarray) -> list[float]:
-    return [float(v) for v in np.asarray(x).ravel()]
+def _array(x: Any) -> np.ndarray:
+    return np.array(x, dtype=float)
 
 
-def _matrix(x: np.ndarray) -> list[list[float]]:
-    return [[float(v) for v in row] for row in np.asarray(x)]
+def _ellipsoids(found: tuple[Ellipsoid, ...]) -> tuple[records.Ellipsoid, ...]:
+    return tuple(records.Ellipsoid(centre=_array(e.centre), shape=_array(e.shape)) for e in found)
+
+
+def dataset_digest(inputs: np.ndarray, outputs: np.ndarray) -> str:
+    """SHA-256 of an initial dataset's float64 bytes (inputs, then outputs): pairs trials."""
+    digest = hashlib.sha256()
+    for array in (inputs, outputs):
+        digest.update(np.ascontiguousarray(array, dtype=np.float64).tobytes())
+    return digest.hexdigest()
 
 
 def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialOutcome:
@@ -125,7 +139,7 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
     judge = settings.judge
     dt = robot.dt
 
-    steps: list[dict[str, Any]] = []
+    steps: list[records.Step] = []
     arrays: dict[str, list[np.ndarray]] = {k: [] for k in TRAJECTORY_KEYS}
     time_axis: np.ndarray | None = None
     reached = False
@@ -162,7 +176,7 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
         time_axis = trajectory.time
 
         # S7.2d: judge the transition (S8) and check the one-step prediction.
-        event: CollisionEvent | None = judge_step(
+        event = judge_step(
             trajectory.time,
             trajectory.human_position,
             trajectory.human_velocity,
@@ -174,171 +188,87 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
         p_h_next = trajectory.human_position[-1]
         displacement = p_h_next - p_h
         steps.append(
-            {
-                "i": i,
-                "robot_position": _vector(p_r),
-                "robot_velocity": _vector(v_r),
-                "human_position": _vector(p_h),
-                "human_velocity": _vector(v_h),
-                "plan_status": plan_status,
-                "solver_status": result.solver_status,
-                "plan_time": result.plan_time,
-                "iterations": result.iterations,
-                "violated": list(result.violated),
-                "max_violation": result.max_violation,
-                "control": _vector(control),
-                "plan": {
-                    "robot_position": [_vector(p) for p in plan_positions],
-                    "robot_velocity": [_vector(v) for v in plan_velocities],
-                    "control": _matrix(stored),
-                },
-                "solver_plan": {
-                    "robot_position": _matrix(result.robot_position),
-                    "control": _matrix(result.control),
-                },
-                "ellipsoids": {
-                    "position": [e.to_dict() for e in result.position_ellipsoids],
-                    "velocity": [e.to_dict() for e in result.velocity_ellipsoids],
-                },
-                "contained_position": contains(result.position_ellipsoids[0], p_h_next),
-                "contained_velocity": contains(result.velocity_ellipsoids[0], displacement / dt),
-                "collision": None if event is None else event.as_dict(),
-            }
+            records.Step(
+                i=i,
+                robot_position=_array(p_r),
+                robot_velocity=_array(v_r),
+                human_position=_array(p_h),
+                human_velocity=_array(v_h),
+                plan_status=plan_status,
+                solver_status=result.solver_status,
+                plan_time=float(result.plan_time),
+                iterations=int(result.iterations),
+                violated=tuple(result.violated),
+                max_violation=float(result.max_violation),
+                control=_array(control),
+                plan=records.Plan(
+                    robot_position=_array(plan_positions),
+                    robot_velocity=_array(plan_velocities),
+                    control=_array(stored),
+                ),
+                solver_plan=records.SolverPlan(
+                    robot_position=_array(result.robot_position), control=_array(result.control)
+                ),
+                ellipsoids=records.Ellipsoids(
+                    position=_ellipsoids(result.position_ellipsoids),
+                    velocity=_ellipsoids(result.velocity_ellipsoids),
+                ),
+                contained_position=contains(result.position_ellipsoids[0], p_h_next),
+                contained_velocity=contains(result.velocity_ellipsoids[0], displacement / dt),
+                collision=event,
+            )
         )
         # S7.2e: new pair (input [pH_t, pR_t], output the 1-s displacement), posterior only.
         posterior = posterior.with_data(np.concatenate([p_h, p_r]), displacement)
 
     n_sub = world_params.substeps_per_step + 1
-    trajectory_arrays = {
-        k: (np.stack(v) if v else np.zeros((0, n_sub, 2))) for k, v in arrays.items()
-    }
-    trajectory_arrays["time"] = time_axis if time_axis is not None else np.zeros(n_sub)
-    summary = summarise(
-        steps, n_itr, reached, data.inputs.shape[0], minimum_distance(trajectory_arrays)
+    stacked = {k: (np.stack(v) if v else np.zeros((0, n_sub, 2))) for k, v in arrays.items()}
+    sub_steps = records.Trajectory(
+        **stacked, time=time_axis if time_axis is not None else np.zeros(n_sub)
     )
-    finished_at = utc_now()
-    wall = time.perf_counter() - started
-    summary["wall_time_s"] = wall
-    record = {
-        "schema_version": rec.SCHEMA_VERSION,
-        "status": rec.STATUS_OK,
-        "error": None,
-        "key": key.as_dict(),
-        "seed": seed,
-        "config": settings.config,
-        "config_hash": rec.config_hash(settings.config),
-        "provenance": provenance(started_at, finished_at, wall),
-        "gp": {
-            "n_initial": int(data.inputs.shape[0]),
-            "hyperparameters": hyperparameters.to_dict(),
-        },
-        "omega_max_judged": settings.planner_config.omega_max_judged,
-        "steps": steps,
-        "summary": summary,
-    }
-    return TrialOutcome(record=record, trajectory=trajectory_arrays)
-
-
-def minimum_distance(trajectory: dict[str, np.ndarray]) -> float:
-    """Smallest robot-human distance over every judged sub-step (indices 1..S) of a trial."""
-    p_r, p_h = trajectory["robot_position"], trajectory["human_position"]
-    if p_r.shape[0] == 0:
-        return float("nan")
-    return float(np.linalg.norm(p_r[:, 1:] - p_h[:, 1:], axis=-1).min())
-
-
-def summarise(
-    steps: list[dict[str, Any]], n_itr: int, reached: bool, n_initial: int, min_distance: float
-) -> dict[str, Any]:
-    """Per-trial metrics of S8 from the per-step entries."""
-    collisions = [s["collision"] for s in steps if s["collision"] is not None]
-    n_safe = sum(1 for c in collisions if c["safe"])
-    plan_times = [s["plan_time"] for s in steps]
-    return {
-        "n_itr": int(n_itr),
-        "reached_goal": bool(reached),
-        "n_collisions": len(collisions),
-        "n_safe_collisions": n_safe,
-        "n_unsafe_collisions": len(collisions) - n_safe,
-        "plan_time_mean": float(np.mean(plan_times)) if plan_times else float("nan"),
-        "feasible_share": (
-            float(np.mean([s["plan_status"] == "feasible" for s in steps]))
-            if steps
-            else float("nan")
+    summary = records.summarise(
+        steps,
+        n_itr,
+        reached,
+        data.inputs.shape[0],
+        records.min_distance(sub_steps),
+        time.perf_counter() - started,
+    )
+    gp_record = records.GPRecord(
+        n_initial=int(data.inputs.shape[0]),
+        hyperparameters=records.GPHyperparameters(
+            signal_variance=_array(hyperparameters.signal_variance),
+            lengthscales=_array(hyperparameters.lengthscales),
+            noise_variance=_array(hyperparameters.noise_variance),
         ),
-        "min_distance": min_distance,
-        "containment_position_rate": _share([s["contained_position"] for s in steps]),
-        "containment_velocity_rate": _share([s["contained_velocity"] for s in steps]),
-        "n_initial": int(n_initial),
-    }
+        dataset_sha256=dataset_digest(data.inputs, data.outputs),
+    )
+    return TrialOutcome(
+        seed=seed,
+        gp=gp_record,
+        steps=tuple(steps),
+        summary=summary,
+        trajectory=sub_steps,
+        started_at=started_at,
+        finished_at=utc_now(),
+    )
 
 
-def _share(flags: list[bool]) -> float:
-    """Share of true flags; NaN for a trial without steps."""
-    return float(np.mean(flags)) if flags else float("nan")
-
-
-def provenance(started_at: str, finished_at: str | None, wall: float | None) -> dict[str, Any]:
-    """Code version, environment and timing of a trial."""
-    return {
-        **code_version(),
-        **environment_info(),
-        "started_at": started_at,
-        "finished_at": finished_at,
-        "wall_time_s": wall,
-    }
-
-
-def failed_record(
-    settings: TrialSettings, error: BaseException, started_at: str, wall: float
-) -> dict[str, Any]:
-    """The record of a trial that raised: key, seed, config and the traceback, no summary."""
-    key = settings.key
-    return {
-        "schema_version": rec.SCHEMA_VERSION,
-        "status": rec.STATUS_FAILED,
-        "error": {
-            "type": type(error).__name__,
-            "message": str(error),
-            "traceback": "".join(traceback.format_exception(error)),
-        },
-        "key": key.as_dict(),
-        "seed": trial_seed(settings.base_seed, key.env, key.human, key.trial),
-        "config": settings.config,
-        "config_hash": rec.config_hash(settings.config),
-        "provenance": provenance(started_at, utc_now(), wall),
-        "omega_max_judged": settings.planner_config.omega_max_judged,
-    }
-
-
-def write_outcome(settings: TrialSettings, outcome: TrialOutcome) -> Path:
-    """Write a finished trial: trajectory first, record last (both atomic)."""
-    key = settings.key
-    directory = rec.trial_dir(settings.results_dir, key.env, key.human, key.planner, key.trial)
-    if settings.loop.store_trajectory:
-        rec.write_trajectory(directory, outcome.trajectory)
-    else:  # never leave an earlier run's trajectory beside this record
-        (directory / rec.TRAJECTORY_FILE).unlink(missing_ok=True)
-    return rec.write_record(directory, outcome.record)
-
-
-def execute(settings: TrialSettings) -> dict[str, Any]:
+def execute(settings: TrialSettings) -> records.TrialRecord:
     """Run and write one trial; a trial that raises is written as ``failed``, never lost.
 
     Returns
     -------
-    dict
+    records.TrialRecord
         The record that was written.
     """
     started_at, started = utc_now(), time.perf_counter()
     try:
         outcome = run_trial(settings)
     except Exception as error:  # a failing trial is recorded, the sweep goes on (S9)
-        record = failed_record(settings, error, started_at, time.perf_counter() - started)
-        key = settings.key
-        directory = rec.trial_dir(settings.results_dir, key.env, key.human, key.planner, key.trial)
-        (directory / rec.TRAJECTORY_FILE).unlink(missing_ok=True)
-        rec.write_record(directory, record)
+        record = rec.failed_record(settings, error, started_at, time.perf_counter() - started)
+        rec.write_trial(settings, record)
         return record
-    write_outcome(settings, outcome)
-    return outcome.record
+    record = rec.ok_record(settings, outcome)
+    rec.write_trial(settings, record, outcome.trajectory)
+    return record

@@ -12,6 +12,7 @@ Composing 1350 configs one by one costs most of a minute, so jobs that differ on
 share one composition: the trial index changes nothing else in the config.
 """
 
+import dataclasses
 import logging
 import math
 import os
@@ -28,10 +29,11 @@ from hydra.core.override_parser.overrides_parser import OverridesParser
 from hydra.core.utils import JobStatus
 from omegaconf import OmegaConf
 
-from pipeline import record as rec
-from pipeline.config import TrialKey, build_settings, group_sources
-from pipeline.manifest import SUMMARY_FILE, write_manifest
+import records
+from pipeline.config import TrialSettings, build_settings, group_sources
+from pipeline.manifest import new_manifest
 from pipeline.provenance import utc_now
+from records import TrialKey
 
 log = logging.getLogger(__name__)
 
@@ -52,9 +54,14 @@ class PlannedTrial:
     """One job of the sweep after pre-flight."""
 
     overrides: tuple[str, ...]
-    key: TrialKey
+    settings: TrialSettings
     directory: Path
     done: bool
+
+    @property
+    def key(self) -> TrialKey:
+        """The trial's place in the grid."""
+        return self.settings.key
 
 
 class _SearchPathGlobLoader:
@@ -152,13 +159,15 @@ class TrialSweeper(BasicSweeper):
                     f"jobs {' '.join(seen[key])} and {' '.join(job)} are the same trial {key}"
                 )
             seen[key] = tuple(job)
-            directory = rec.trial_dir(
-                settings.results_dir, key.env, key.human, key.planner, key.trial
+            directory = records.trial_dir(settings.results_dir, key)
+            found = records.check_trial(directory, key)
+            done = (
+                self.skip_done
+                and found.state == "ok"
+                and found.record is not None
+                and found.record.config_hash == records.config_hash(settings.config)
             )
-            done = self.skip_done and rec.is_done(
-                directory, rec.config_hash(settings.config), settings.loop.store_trajectory
-            )
-            planned.append(PlannedTrial(tuple(job), key, directory, done))
+            planned.append(PlannedTrial(tuple(job), settings, directory, done))
         return planned
 
     # ------------------------------------------------------------------ sweep
@@ -216,12 +225,12 @@ class TrialSweeper(BasicSweeper):
 
         tic = time.perf_counter()
         planned = self.plan(jobs)
-        results_dirs = {p.directory.parents[3] for p in planned}
+        results_dirs = {p.settings.results_dir for p in planned}
         if len(results_dirs) != 1:
             raise SweepConfigError(f"one sweep must write to one results_dir, got {results_dirs}")
         (results_dir,) = results_dirs
-        experiment = planned[0].key.experiment
-        write_manifest(results_dir, experiment, [p.key for p in planned])
+        experiment = planned[0].settings.experiment
+        records.write_manifest(results_dir, new_manifest(experiment, [p.key for p in planned]))
         pending = [p for p in planned if not p.done]
         preflight = time.perf_counter() - tic
         if self.dry_run:
@@ -254,14 +263,16 @@ class TrialSweeper(BasicSweeper):
             for p, r in zip(batch, results, strict=True):
                 value = r.return_value if r.status == JobStatus.COMPLETED else None
                 status = value.get("status") if isinstance(value, dict) else "failed"
-                if status == rec.STATUS_OK:
+                if status == records.STATUS_OK:
                     n_ok += 1
                 elif status == "skipped":
                     n_skipped += 1
                 else:
                     n_failed += 1
                     error = value.get("error") if isinstance(value, dict) else repr(r._return_value)
-                    failures.append({**p.key.as_dict(), "error": error, "dir": str(p.directory)})
+                    failures.append(
+                        {**dataclasses.asdict(p.key), "error": error, "dir": str(p.directory)}
+                    )
             # The JobReturns (each holding a full composed config) are dropped here: kept for
             # 1350 jobs they grew the sweep's main process by ~300 MB.
             del results
@@ -292,7 +303,9 @@ class TrialSweeper(BasicSweeper):
             "workers": self._n_workers(),
             "failures": failures,
         }
-        rec.write_bytes_atomic(results_dir / SUMMARY_FILE, rec.to_json_text(summary).encode())
+        records.write_bytes_atomic(
+            results_dir / records.SUMMARY_FILE, records.json_text(summary).encode()
+        )
         log.info(
             "%s finished: %d ok, %d failed, %d already done, wall %.1f s",
             experiment,

@@ -76,6 +76,12 @@ def planted(key: Key) -> dict[int, float]:
     return out
 
 
+def seed_of(key: Key) -> int:
+    """Planted seed: a function of (env, behaviour, trial) only, as S1.5 requires."""
+    env, human, _, trial = key
+    return 1000 * ENVS.index(env) + 10 * HUMANS.index(human) + trial if env in ENVS else trial
+
+
 def config_of(key: Key) -> dict[str, Any]:
     """Resolved config of a synthetic trial."""
     env, human, planner, trial = key
@@ -122,6 +128,7 @@ def make_trial(key: Key, commit: str = COMMIT) -> tuple[dict[str, Any], dict[str
             "max_impact_potential": float(
                 IMPACT_FACTOR * np.linalg.norm(rv[step, 42] - hv[step, 42])
             ),
+            "max_relative_speed": float(np.linalg.norm(rv[step, 42] - hv[step, 42])),
             "safe": bool(omega <= OMEGA_JUDGED[planner]),
         }
     steps = []
@@ -189,7 +196,7 @@ def make_trial(key: Key, commit: str = COMMIT) -> tuple[dict[str, Any], dict[str
             "planner": planner,
             "trial": trial,
         },
-        "seed": 1000 * ENVS.index(env) + 10 * HUMANS.index(human) + trial if env in ENVS else trial,
+        "seed": seed_of(key),
         "config": config,
         "config_hash": config_hash(config),
         "provenance": provenance(commit),
@@ -245,10 +252,11 @@ def failed_record(key: Key, commit: str = COMMIT) -> dict[str, Any]:
             "planner": planner,
             "trial": trial,
         },
-        "seed": trial,
+        "seed": seed_of(key),
         "config": config,
         "config_hash": config_hash(config),
         "provenance": provenance(commit),
+        "omega_max_judged": OMEGA_JUDGED.get(planner, 0.3),
     }
 
 

@@ -17,7 +17,7 @@ from analysis.collect import (
     gather,
     trials_frame,
 )
-from analysis.records import GridKey, load_manifest, load_records
+from analysis.records import TrialKey, load_manifest, load_records
 from tests.analysis import synthetic
 
 MISSING = ("env1", "indep", "ca", 4)
@@ -45,11 +45,11 @@ def test_missing_failed_duplicate_unexpected(tmp_path: Path) -> None:
     shutil.copytree(src, sweep.root / "old_copy" / "trial_02")
     synthetic.write_trial(sweep.root, ("env1", "indep", "ca", 7))
     collection = gather(sweep.root)
-    assert collection.missing == (GridKey(*MISSING),)
-    assert [r.key for r in collection.failed] == [GridKey(*FAILED)]
-    assert [d.key for d in collection.duplicates] == [GridKey("env1", "to_robot", "ca", 2)]
+    assert collection.missing == (TrialKey(*MISSING),)
+    assert [r.key for r in collection.failed] == [TrialKey(*FAILED)]
+    assert [d.key for d in collection.duplicates] == [TrialKey("env1", "to_robot", "ca", 2)]
     assert collection.duplicates[0].used == src / "record.json"
-    assert collection.unexpected == (GridKey("env1", "indep", "ca", 7),)
+    assert collection.unexpected == (TrialKey("env1", "indep", "ca", 7),)
     assert any(m.path.parts[-3] == "old_copy" for m in collection.path_mismatches)
     sentence = collection.completeness.sentence()
     assert "PARTIAL grid: 88 of 90 expected trials ok, 1 missing, 1 failed" in sentence
@@ -136,5 +136,5 @@ def test_unreadable_records_fatal_unless_allowed(sweep: synthetic.Sweep) -> None
     assert str(path) in str(info.value)
     collection = gather(sweep.root, allow_unreadable=True)
     assert [p.path for p in collection.problems] == [path]
-    assert collection.missing == (GridKey("env1", "indep", "ca", 0),)
+    assert collection.missing == (TrialKey("env1", "indep", "ca", 0),)
     assert np.isclose(collection.completeness.n_unreadable, 1)

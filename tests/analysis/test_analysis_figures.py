@@ -21,7 +21,7 @@ from analysis.figures import (
     label_positions,
     snapshot_extent,
 )
-from analysis.records import GridKey
+from analysis.records import TrialKey
 from tests.analysis import synthetic
 
 
@@ -42,14 +42,14 @@ def test_fig4_view_holds_every_ellipsoid(sweep: synthetic.Sweep) -> None:
     collection = gather(sweep.root)
     snapshot = choose_snapshot(collection)
     assert snapshot is not None
-    casi = collection.records[GridKey(snapshot.env, snapshot.human, "casi_06", snapshot.trial)]
-    ca = collection.records[GridKey(snapshot.env, snapshot.human, "ca", snapshot.trial)]
+    casi = collection.records[TrialKey(snapshot.env, snapshot.human, "casi_06", snapshot.trial)]
+    ca = collection.records[TrialKey(snapshot.env, snapshot.human, "ca", snapshot.trial)]
     fig, _ = fig4_snapshot(casi, ca, snapshot)
     low, high = snapshot_extent((casi, ca), (snapshot.step, snapshot.step))
     for ax, record in zip(fig.axes[:2], (casi, ca), strict=True):
         assert ax.get_xlim() == pytest.approx((low, high))
         assert ax.get_ylim() == pytest.approx((low, high))
-        for ell in record.steps[snapshot.step].position_ellipsoids:
+        for ell in record.steps[snapshot.step].ellipsoids.position:
             outline = ellipse_outline(ell.centre, ell.shape)
             assert outline.min() >= low and outline.max() <= high
     assert fig._suptitle is not None
@@ -62,8 +62,8 @@ def test_fig4_draws_the_initial_gp_inputs_at_step_0(sweep: synthetic.Sweep) -> N
     collection = gather(sweep.root)
     snapshot = choose_snapshot(collection, requested=("env1", "indep", 0, 0))
     assert snapshot is not None and snapshot.step == 0
-    casi = collection.records[GridKey("env1", "indep", "casi_06", 0)]
-    ca = collection.records[GridKey("env1", "indep", "ca", 0)]
+    casi = collection.records[TrialKey("env1", "indep", "casi_06", 0)]
+    ca = collection.records[TrialKey("env1", "indep", "ca", 0)]
     inputs = np.column_stack([np.linspace(0.25, 0.35, 45), np.linspace(0.0, 0.3, 45)])
     fig, notes = fig4_snapshot(casi, ca, snapshot, initial_inputs=inputs)
     drawn = [line for line in fig.axes[0].get_lines() if "initial dataset" in str(line.get_label())]

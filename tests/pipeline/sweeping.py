@@ -10,8 +10,15 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from pipeline import record as rec
-from pipeline.manifest import MANIFEST_FILE, SUMMARY_FILE
+from records import (
+    MANIFEST_FILE,
+    STATUS_OK,
+    SUMMARY_FILE,
+    TRAJECTORY_FILE,
+    TrialKey,
+    record_paths,
+    trial_dir,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 CONF = REPO / "conf"
@@ -70,11 +77,6 @@ def run_sweep(
     return proc
 
 
-def record_paths(results_dir: Path) -> list[Path]:
-    """Every ``record.json`` under the results folder (temporary files do not match)."""
-    return sorted(results_dir.glob(f"*/*/*/trial_*/{rec.RECORD_FILE}"))
-
-
 def read_records(results_dir: Path) -> dict[Key, dict[str, Any]]:
     """All records by (env, human, planner, trial); every file must be valid JSON."""
     out: dict[Key, dict[str, Any]] = {}
@@ -83,7 +85,7 @@ def read_records(results_dir: Path) -> dict[Key, dict[str, Any]]:
         k = record["key"]
         key = (k["env"], k["human"], k["planner"], int(k["trial"]))
         assert key not in out, f"two records of {key}"
-        assert path.parent == rec.trial_dir(results_dir, *key), f"{path} holds {key}"
+        assert path.parent == trial_dir(results_dir, TrialKey(*key)), f"{path} holds {key}"
         out[key] = record
     return out
 
@@ -105,6 +107,6 @@ def assert_all_ok(results_dir: Path, keys: Sequence[Key]) -> dict[Key, dict[str,
     records = read_records(results_dir)
     assert sorted(records) == sorted(keys), f"records {sorted(records)} != expected {sorted(keys)}"
     for key, record in records.items():
-        assert record["status"] == rec.STATUS_OK, (key, record.get("error"))
-        assert (rec.trial_dir(results_dir, *key) / rec.TRAJECTORY_FILE).is_file()
+        assert record["status"] == STATUS_OK, (key, record.get("error"))
+        assert (trial_dir(results_dir, TrialKey(*key)) / TRAJECTORY_FILE).is_file()
     return records

@@ -7,33 +7,38 @@ from pathlib import Path
 
 import pytest
 
-from pipeline import record as rec
-from pipeline.config import TrialKey
-from pipeline.manifest import SUMMARY_FILE, write_manifest
+import records
+from pipeline.manifest import new_manifest
 from pipeline.provenance import utc_now
 from pipeline.status import format_status, main, sweep_status
+from records import TrialKey
+from tests.analysis import synthetic
 
-KEYS = [TrialKey("demo", "env1", "indep", p, t) for p in ("ca", "casi_06") for t in range(3)]
+KEYS = [TrialKey("env1", "indep", p, t) for p in ("ca", "casi_06") for t in range(3)]
 
 
 def _write(root: Path, key: TrialKey, status: str, message: str = "") -> Path:
-    directory = rec.trial_dir(root, key.env, key.human, key.planner, key.trial)
-    record = {"status": status, "key": key.as_dict()}
-    if status == rec.STATUS_FAILED:
-        record["error"] = {"type": "RuntimeError", "message": message, "traceback": "..."}
-    return rec.write_record(directory, record)
+    as_tuple = (key.env, key.human, key.planner, key.trial)
+    if status == records.STATUS_OK:
+        return synthetic.write_trial(root, as_tuple)
+    data = synthetic.failed_record(as_tuple)
+    data["error"]["message"] = message
+    directory = records.trial_dir(root, key)
+    directory.mkdir(parents=True, exist_ok=True)
+    (directory / records.RECORD_FILE).write_text(json.dumps(data))
+    return directory / records.RECORD_FILE
 
 
 @pytest.fixture
 def sweep(tmp_path: Path) -> Path:
     """A sweep in progress: 2 ok, 1 failed, 1 torn temporary file, 2 not started."""
     root = tmp_path / "results"
-    write_manifest(root, "demo", KEYS)
-    _write(root, KEYS[0], rec.STATUS_OK)
-    _write(root, KEYS[3], rec.STATUS_OK)
-    _write(root, KEYS[4], rec.STATUS_FAILED, "No such IPOPT option: x\nsecond line")
+    records.write_manifest(root, new_manifest("demo", KEYS))
+    _write(root, KEYS[0], records.STATUS_OK)
+    _write(root, KEYS[3], records.STATUS_OK)
+    _write(root, KEYS[4], records.STATUS_FAILED, "No such IPOPT option: x\nsecond line")
     # A write interrupted before its rename leaves only a temporary file: not a record.
-    directory = rec.trial_dir(root, "env1", "indep", "ca", 1)
+    directory = records.trial_dir(root, KEYS[1])
     directory.mkdir(parents=True)
     (directory / ".record.json.abc.tmp").write_text('{"status": "ok", "ke')
     return root
@@ -56,7 +61,9 @@ def test_counts_while_running(sweep: Path) -> None:
 
 
 def test_missing_once_the_sweep_has_finished(sweep: Path) -> None:
-    rec.write_bytes_atomic(sweep / SUMMARY_FILE, json.dumps({"finished_at": utc_now()}).encode())
+    records.write_bytes_atomic(
+        sweep / records.SUMMARY_FILE, json.dumps({"finished_at": utc_now()}).encode()
+    )
     status = sweep_status(sweep)
     assert status.finished
     assert status.counts()["missing"] == 3 and status.counts()["pending"] == 0
@@ -65,9 +72,9 @@ def test_missing_once_the_sweep_has_finished(sweep: Path) -> None:
 
 
 def test_unreadable_and_unexpected_records(sweep: Path) -> None:
-    (rec.trial_dir(sweep, "env1", "indep", "ca", 2) / rec.RECORD_FILE).parent.mkdir(parents=True)
-    (rec.trial_dir(sweep, "env1", "indep", "ca", 2) / rec.RECORD_FILE).write_text("{not json")
-    _write(sweep, TrialKey("demo", "env2", "indep", "ca", 0), rec.STATUS_OK)
+    (records.trial_dir(sweep, KEYS[2]) / records.RECORD_FILE).parent.mkdir(parents=True)
+    (records.trial_dir(sweep, KEYS[2]) / records.RECORD_FILE).write_text("{not json")
+    _write(sweep, TrialKey("env2", "indep", "ca", 0), records.STATUS_OK)
     status = sweep_status(sweep)
     assert status.counts()["unreadable"] == 1
     assert status.n_unexpected == 1

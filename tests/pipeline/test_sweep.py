@@ -27,6 +27,15 @@ from pipeline.config import TrialSettings, build_settings
 from pipeline.seeds import trial_generators, trial_seed
 from pipeline.status import sweep_status
 from pipeline.trial import run_trial
+from records import (
+    BOOKKEEPING_KEYS,
+    RECORD_FILE,
+    STATUS_FAILED,
+    STATUS_OK,
+    TrialKey,
+    json_text,
+    trial_dir,
+)
 from tests.pipeline.conftest import compose_plain
 from tests.pipeline.sweeping import (
     SWEEP_TIMEOUT_S,
@@ -167,7 +176,7 @@ def test_kill_and_resume(tmp_path: Path) -> None:
     n_done = len(done_at_kill)
     assert 0 < n_done < len(expected), "the kill must land mid-sweep"
     for path in done_at_kill:  # none corrupt: every record present is complete
-        assert json.loads(path.read_text())["status"] == rec.STATUS_OK
+        assert json.loads(path.read_text())["status"] == STATUS_OK
 
     interrupted = sweep_status(results)
     assert interrupted.counts()["ok"] == n_done
@@ -217,9 +226,9 @@ def test_failing_trial_is_recorded_and_the_sweep_goes_on(tmp_path: Path) -> None
     records = read_records(results)
     assert len(records) == 4
     for t in (0, 1):
-        assert records[("env1", "indep", "ca", t)]["status"] == rec.STATUS_OK
+        assert records[("env1", "indep", "ca", t)]["status"] == STATUS_OK
         failed = records[("env1", "indep", "ca_badsolver", t)]
-        assert failed["status"] == rec.STATUS_FAILED
+        assert failed["status"] == STATUS_FAILED
         assert "not_an_ipopt_option" in failed["error"]["message"]
         assert failed["error"]["traceback"].startswith("Traceback (most recent call last)")
         assert "summary" not in failed
@@ -235,7 +244,7 @@ def test_failing_trial_is_recorded_and_the_sweep_goes_on(tmp_path: Path) -> None
         "env1/indep/ca_badsolver/trial_01",
     ]
     ok_before = {
-        t: _identity(rec.trial_dir(results, "env1", "indep", "ca", t) / rec.RECORD_FILE)
+        t: _identity(trial_dir(results, TrialKey("env1", "indep", "ca", t)) / RECORD_FILE)
         for t in (0, 1)
     }
 
@@ -244,9 +253,9 @@ def test_failing_trial_is_recorded_and_the_sweep_goes_on(tmp_path: Path) -> None
     run_sweep(results, *overrides, cwd=tmp_path)
     s = summary(results)
     assert (s["n_already_done"], s["n_run"], s["n_ok"], s["n_failed"]) == (2, 2, 2, 0)
-    assert all(r["status"] == rec.STATUS_OK for r in read_records(results).values())
+    assert all(r["status"] == STATUS_OK for r in read_records(results).values())
     for t, identity in ok_before.items():
-        assert _identity(rec.trial_dir(results, "env1", "indep", "ca", t) / rec.RECORD_FILE) == (
+        assert _identity(trial_dir(results, TrialKey("env1", "indep", "ca", t)) / RECORD_FILE) == (
             identity
         )
 
@@ -287,8 +296,8 @@ def test_dry_run_validates_and_writes_the_manifest_only(tmp_path: Path) -> None:
 
 def _comparable(record: dict[str, Any]) -> Any:
     """A record without timings, provenance and where it was written (``results_dir``)."""
-    plain = rec.strip_volatile(json.loads(rec.to_json_text(record)))
-    plain["config"] = {k: v for k, v in plain["config"].items() if k not in rec.BOOKKEEPING_KEYS}
+    plain = rec.strip_volatile(json.loads(json_text(record)))
+    plain["config"] = {k: v for k, v in plain["config"].items() if k not in BOOKKEEPING_KEYS}
     return plain
 
 
@@ -298,10 +307,11 @@ def test_no_state_leaks_between_trials_of_one_process(tmp_path: Path) -> None:
     first = run_trial(a)
     run_trial(b)
     again = run_trial(a)
-    assert _comparable(first.record) == _comparable(again.record)
-    assert first.trajectory.keys() == again.trajectory.keys()
-    for k in first.trajectory:
-        np.testing.assert_array_equal(first.trajectory[k], again.trajectory[k])
+    assert _comparable(rec.ok_record(a, first).to_json()) == _comparable(
+        rec.ok_record(a, again).to_json()
+    )
+    for k, array in first.trajectory.arrays.items():
+        np.testing.assert_array_equal(array, again.trajectory.arrays[k])
 
 
 def test_record_of_a_reused_worker_equals_a_fresh_process(
