@@ -34,6 +34,7 @@ from omegaconf import OmegaConf  # noqa: E402
 
 from pipeline import trial as trial_module  # noqa: E402
 from pipeline.config import build_settings  # noqa: E402
+from pipeline.progress import progress_text  # noqa: E402
 from pipeline.provenance import environment_info  # noqa: E402
 
 CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
@@ -82,6 +83,12 @@ def main(argv: list[str] | None = None) -> None:
     trial_walls: list[float] = []
     n_itr: dict[str, list[int]] = defaultdict(list)
     started = time.perf_counter()
+    total = len(CONDITIONS) * len(PLANNERS) * args.trials
+    print(
+        f"bench: {total} real trials ({len(CONDITIONS)} conditions x {len(PLANNERS)} planners x "
+        f"{args.trials} trials) in this process; progress on stderr, figures at the end",
+        flush=True,
+    )
     for env, human in CONDITIONS:
         for planner in PLANNERS:
             for trial in range(args.trials):
@@ -92,6 +99,12 @@ def main(argv: list[str] | None = None) -> None:
                 outcome = trial_module.run_trial(settings)
                 trial_walls.append(time.perf_counter() - tic)
                 n_itr[planner].append(outcome.summary.n_itr)
+                print(
+                    f"  {progress_text(len(trial_walls), total, time.perf_counter() - started)}: "
+                    f"{env} {human} {planner} trial {trial}, {trial_walls[-1]:.1f} s",
+                    file=sys.stderr,
+                    flush=True,
+                )
                 for k, step in enumerate(outcome.steps):
                     if planner not in first_solve and k == 0:
                         first_solve[planner] = step.plan_time

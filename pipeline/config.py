@@ -12,9 +12,10 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import math
+import re
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -45,6 +46,13 @@ GROUPS = (
 )
 
 PLANNER_KINDS = ("ca", "casi")
+
+#: Said of a file source when a command-line override may also have set the value.
+OVERRIDE_HINT = " (or a command-line override)"
+#: The source of the top-level keys (``trial``, ``seed``, ``n_trials``).
+TOP_SOURCE = "conf/config.yaml"
+#: The source named when a command-line override set the offending value.
+COMMAND_LINE = "command line"
 
 
 class SettingsError(ConfigError):
@@ -274,8 +282,11 @@ def read_dataclass(cls: type[Any], mapping: Any, source: str, key: str) -> Any:
         message = str(error)
         field_name = message.split(" ", 1)[0]
         if field_name in mapping:
+            # "omega_max must be > 0, got -1.0" -> "must be > 0": the key and the value are
+            # named by the error itself.
+            reason = re.sub(r",? got .*$", "", message[len(field_name) :].strip())
             raise SettingsError(
-                source, f"{key}.{field_name}", mapping[field_name], message
+                source, f"{key}.{field_name}", mapping[field_name], reason or message
             ) from error
         raise SettingsError(source, key, dict(mapping), message) from error
 
@@ -297,11 +308,61 @@ def group_sources(choices: Mapping[str, Any] | None, conf_dir: str = "conf") -> 
     for group in GROUPS:
         choice = None if choices is None else choices.get(group)
         out[group] = (
-            f"{conf_dir}/{group}/{choice}.yaml (or a command-line override)"
+            f"{conf_dir}/{group}/{choice}.yaml{OVERRIDE_HINT}"
             if choice
             else f"config key '{group}'"
         )
     return out
+
+
+def _normal_key(key: str) -> str:
+    """``terms[2].weight`` and ``terms.2.weight`` spelled alike."""
+    return re.sub(r"\[(\d+)\]", r".\1", key)
+
+
+def _override_key(override: str) -> tuple[str, str] | None:
+    """``(key, value)`` of a command-line override such as ``+planner.omega_max=-1``."""
+    if "=" not in override:
+        return None
+    key, value = override.split("=", 1)
+    return key.lstrip("+~"), value
+
+
+def blame(error: ConfigError, overrides: Sequence[str]) -> ConfigError:
+    """The same error, its source said exactly: the command line, or the file alone.
+
+    Parameters
+    ----------
+    error : ConfigError
+        An error raised by :func:`build_settings` (or a loader it calls), whose ``source`` may
+        end in :data:`OVERRIDE_HINT`.
+    overrides : sequence of str
+        The overrides the user gave on the command line (``planner.omega_max=-1``, ``trial=99``).
+
+    Returns
+    -------
+    ConfigError
+        Of the same type: with source :data:`COMMAND_LINE` if an override set the offending key
+        (or a key above or below it, but not by choosing a group's file), else with the file as
+        source and the hint dropped; the key is named from the top of the config
+        (``human.terms[0].weight``).
+    """
+    source = error.source.removesuffix(OVERRIDE_HINT)
+    group = next((g for g in GROUPS if f"/{g}/" in source), None)
+    shown = error.key
+    if group is not None and shown != group and not shown.startswith(f"{group}."):
+        shown = f"{group}.{shown}"  # the loaders of envs2d name keys within their file
+    key = _normal_key(shown)
+    for override in overrides:
+        parsed = _override_key(override)
+        if parsed is None:
+            continue
+        set_key = _normal_key(parsed[0])
+        below = key.startswith(f"{set_key}.") and set_key not in GROUPS
+        if set_key == key or below or set_key.startswith(f"{key}."):
+            source = COMMAND_LINE
+            break
+    return type(error)(source, shown, error.value, error.reason)
 
 
 def build_settings(
@@ -327,7 +388,7 @@ def build_settings(
         The first problem found, naming the file, the key and the value.
     """
     src = dict(group_sources(None)) if sources is None else dict(sources)
-    top = "the composed config (conf/config.yaml or a command-line override)"
+    top = f"{TOP_SOURCE}{OVERRIDE_HINT}"
     for group in GROUPS:
         if group not in config:
             raise SettingsError(top, group, None, "missing config group")

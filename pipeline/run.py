@@ -5,6 +5,10 @@
 
 A trial whose ``ok`` record already exists for the same config is skipped (resume); a trial
 that raises is recorded as ``failed`` and the sweep goes on.
+
+A single trial ends with one line: where its record is, #Itr, collisions and status (or that it
+was skipped as done). A bad config or override is reported as one or two lines naming the file
+(or "command line"), the key and the value, with exit status 2 and nothing run.
 """
 
 from __future__ import annotations
@@ -17,26 +21,49 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import dataclasses  # noqa: E402
 import logging  # noqa: E402
+import sys  # noqa: E402
+from collections.abc import Callable, Mapping, Sequence  # noqa: E402
 from typing import Any, cast  # noqa: E402
 
 import hydra  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
+from hydra.errors import (  # noqa: E402
+    HydraException,
+    MissingConfigException,
+    OverrideParseException,
+)
+from hydra.types import RunMode  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
+from omegaconf.errors import OmegaConfBaseException  # noqa: E402
 
 import records  # noqa: E402
+from envs2d.validation import ConfigError  # noqa: E402
 from pipeline import record as rec  # noqa: E402
-from pipeline.config import TrialSettings, build_settings, group_sources  # noqa: E402
+from pipeline.config import TrialSettings, blame, build_settings, group_sources  # noqa: E402
 from pipeline.trial import execute  # noqa: E402
+
+#: Exit status of a command whose config or overrides are invalid (nothing was run).
+EXIT_CONFIG = 2
+#: Exit status of a single trial that was recorded as failed.
+EXIT_FAILED = 1
 
 log = logging.getLogger(__name__)
 
 
 def settings_from_hydra(cfg: DictConfig) -> TrialSettings:
-    """Resolve the composed config and validate it (errors name the file, key and value)."""
+    """Resolve the composed config and validate it (errors name the file, key and value).
+
+    An invalid value is blamed on the command line when an override of this job set it
+    (:func:`pipeline.config.blame`).
+    """
     plain = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True, throw_on_missing=True))
     plain.pop("hydra", None)
     choices = HydraConfig.get().runtime.choices if HydraConfig.initialized() else None
-    return build_settings(plain, group_sources(choices))
+    overrides = list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else []
+    try:
+        return build_settings(plain, group_sources(choices))
+    except ConfigError as error:
+        raise blame(error, overrides) from error
 
 
 def run_one(settings: TrialSettings, skip_done: bool = True) -> dict[str, Any]:
@@ -56,6 +83,44 @@ def run_one(settings: TrialSettings, skip_done: bool = True) -> dict[str, Any]:
     return out
 
 
+def trial_line(result: Mapping[str, Any]) -> str:
+    """The one line that ends a single trial: record path, outcome, #Itr, collisions.
+
+    Parameters
+    ----------
+    result : Mapping
+        What :func:`run_one` returned.
+
+    Returns
+    -------
+    str
+        For example ``results/try/env1/indep/ca/trial_00/record.json: ok, #Itr 11 (goal
+        reached), 2 collisions (2 safe, 0 unsafe), PlanTime 0.018 s``.
+    """
+    path = f"{result['dir']}/{records.RECORD_FILE}"
+    status = result["status"]
+    if status == "skipped":
+        return (
+            f"{path}: skipped, an ok record of this config is already there "
+            "(hydra.sweeper.skip_done=false reruns it)"
+        )
+    if status != records.STATUS_OK:
+        return f"{path}: FAILED: {result.get('error', '')}".splitlines()[0]
+    n_itr = result["n_itr"]
+    reached = "goal reached" if result["reached_goal"] else f"goal not reached in {n_itr} steps"
+    n = result["n_collisions"]
+    return (
+        f"{path}: ok, #Itr {n_itr} ({reached}), {n} collision{'' if n == 1 else 's'} "
+        f"({result['n_safe_collisions']} safe, {result['n_unsafe_collisions']} unsafe), "
+        f"PlanTime {result['plan_time_mean']:.3g} s"
+    )
+
+
+def _single_run() -> bool:
+    """Whether this process runs one trial (``python -m pipeline.run ...`` without ``-m``)."""
+    return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.RUN
+
+
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> dict[str, Any]:
     """Run the trial that ``cfg`` describes."""
@@ -64,10 +129,88 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     if HydraConfig.initialized():
         hydra_node = cast(DictConfig, HydraConfig.get())
         skip_done = bool(OmegaConf.select(hydra_node, "sweeper.skip_done", default=True))
-    result = run_one(settings_from_hydra(cfg), skip_done)
+    try:
+        settings = settings_from_hydra(cfg)
+    except ConfigError as error:
+        if not _single_run():
+            raise
+        # Raised here, Hydra would first print "Error executing job with overrides: ...".
+        print(f"error: {error}", file=sys.stderr, flush=True)
+        raise SystemExit(EXIT_CONFIG) from None
+    result = run_one(settings, skip_done)
     log.info("%s", result)
+    if _single_run():
+        print(trial_line(result), flush=True)
+        if result["status"] not in (records.STATUS_OK, "skipped"):
+            raise SystemExit(EXIT_FAILED)
     return result
 
 
+def _first_line(text: object) -> str:
+    return next((line.strip() for line in str(text).splitlines() if line.strip()), "")
+
+
+def short_error(error: BaseException) -> str | None:
+    """One or two lines for an invalid config or override; None for any other exception.
+
+    Parameters
+    ----------
+    error : BaseException
+        What the Hydra run raised.
+
+    Returns
+    -------
+    str or None
+        ``error: ...`` naming the file (or "command line"), the key and the value.
+    """
+    if isinstance(error, ConfigError):
+        return f"error: {error}"
+    if type(error).__name__ == "SweepConfigError":  # the sweeper's pre-flight (its own text)
+        return f"error: {error}"
+    if isinstance(error, OverrideParseException):
+        return f"error: command line: cannot parse the override {error.override!r}: " + (
+            _first_line(error.message).removeprefix("LexerNoViableAltException: ")
+        )
+    if isinstance(error, MissingConfigException):
+        options = ", ".join(error.options or ())
+        missing = error.missing_cfg_file or _first_line(error)
+        return f"error: command line: no config {missing!r}" + (
+            f" (available: {options})" if options else ""
+        )
+    if isinstance(error, HydraException | OmegaConfBaseException):
+        cause = error.__cause__
+        detail = f": {_first_line(cause)}" if cause is not None else ""
+        return f"error: command line: {_first_line(error).rstrip('.')}{detail}"
+    return None
+
+
+def cli(entry: Callable[[], Any] = main, argv: Sequence[str] | None = None) -> int:
+    """``python -m pipeline.run``: Hydra's entry point with config errors made short.
+
+    Hydra prints an exception as a trimmed traceback (and chains the sweeper's pre-flight
+    errors); here an invalid config or override becomes the whole output, one or two lines on
+    stderr, and exit status 2. Any other exception keeps its traceback. With
+    ``HYDRA_FULL_ERROR=1`` set by the user, everything is raised as Hydra would.
+    """
+    user_full = os.environ.get("HYDRA_FULL_ERROR")
+    os.environ["HYDRA_FULL_ERROR"] = "1"  # let the exception reach us instead of Hydra's printer
+    if argv is not None:
+        sys.argv = [sys.argv[0], *argv]
+    try:
+        entry()
+    except Exception as error:
+        message = None if user_full == "1" else short_error(error)
+        if message is None:
+            raise
+        print(message, file=sys.stderr, flush=True)
+        return EXIT_CONFIG
+    finally:
+        if user_full is None:
+            os.environ.pop("HYDRA_FULL_ERROR", None)
+        else:
+            os.environ["HYDRA_FULL_ERROR"] = user_full
+    return 0
+
+
 if __name__ == "__main__":
-    main()
+    sys.exit(cli())

@@ -26,12 +26,14 @@ from hydra._internal.core_plugins.basic_sweeper import BasicSweeper
 from hydra.core.config_loader import ConfigLoader
 from hydra.core.object_type import ObjectType
 from hydra.core.override_parser.overrides_parser import OverridesParser
-from hydra.core.utils import JobStatus
+from hydra.core.utils import JobStatus, configure_log
 from omegaconf import OmegaConf
 
 import records
-from pipeline.config import TrialSettings, build_settings, group_sources
+from envs2d.validation import ConfigError
+from pipeline.config import TrialSettings, blame, build_settings, group_sources
 from pipeline.manifest import new_manifest
+from pipeline.progress import progress_text
 from pipeline.provenance import utc_now
 from records import TrialKey
 
@@ -117,6 +119,8 @@ class TrialSweeper(BasicSweeper):
         super().__init__(max_batch_size=max_batch_size, params=params)
         self.skip_done = skip_done
         self.dry_run = dry_run
+        self.command_line: list[str] = []
+        """The overrides given on the command line (an invalid value is blamed on them)."""
 
     # ------------------------------------------------------------------ pre-flight
 
@@ -130,7 +134,10 @@ class TrialSweeper(BasicSweeper):
                 dict[str, Any], OmegaConf.to_container(task, resolve=True, throw_on_missing=True)
             )
         except Exception as error:  # composition errors name the override; say which job
-            raise SweepConfigError(f"cannot compose job {' '.join(overrides)}: {error}") from error
+            first = next((x.strip() for x in str(error).splitlines() if x.strip()), repr(error))
+            raise SweepConfigError(
+                f"cannot compose job {' '.join(overrides)}: {first}; no trial was started"
+            ) from error
         return plain, group_sources(choices)
 
     def plan(self, jobs: Sequence[Sequence[str]]) -> list[PlannedTrial]:
@@ -138,7 +145,7 @@ class TrialSweeper(BasicSweeper):
         composed: dict[tuple[str, ...], tuple[dict[str, Any], dict[str, str]]] = {}
         planned: list[PlannedTrial] = []
         seen: dict[TrialKey, tuple[str, ...]] = {}
-        for job in jobs:
+        for number, job in enumerate(jobs, start=1):
             group = tuple(o for o in job if not o.startswith("trial="))
             if group not in composed:
                 composed[group] = self._compose(job)
@@ -149,9 +156,16 @@ class TrialSweeper(BasicSweeper):
                 config["trial"] = trial
             try:
                 settings = build_settings(config, sources)
+            except ConfigError as error:
+                own = [o for o in job if o not in self.command_line]
+                raise SweepConfigError(
+                    f"{blame(error, self.command_line)}\n  in job {number} of {len(jobs)} "
+                    f"({' '.join(own)}); no trial was started"
+                ) from error
             except ValueError as error:
                 raise SweepConfigError(
-                    f"invalid job {' '.join(job)}: {error}\nNo trial was started."
+                    f"invalid job {number} of {len(jobs)} ({' '.join(job)}): {error}; "
+                    "no trial was started"
                 ) from error
             key = settings.key
             if key in seen:
@@ -219,6 +233,7 @@ class TrialSweeper(BasicSweeper):
             OmegaConf.select(self.config, "hydra.job.config_name", default=None),
             [str(o) for o in hydra_overrides if str(o).startswith("hydra.searchpath")],
         )
+        self.command_line = [str(a) for a in arguments]
         parser = OverridesParser.create(config_loader=cast(ConfigLoader, loader))
         overrides = parser.parse_overrides([*self._parse_config(), *arguments])
         (jobs,) = self.split_arguments(overrides, None)
@@ -260,6 +275,10 @@ class TrialSweeper(BasicSweeper):
             results = self.launcher.launch(
                 [list(p.overrides) for p in batch], initial_job_idx=start
             )
+            # A launcher that runs jobs in this process (joblib with n_jobs=1) applies each
+            # job's logging config (WARNING and up) to the root logger; restore the sweep's, so
+            # the progress lines below are not swallowed.
+            configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
             for p, r in zip(batch, results, strict=True):
                 value = r.return_value if r.status == JobStatus.COMPLETED else None
                 status = value.get("status") if isinstance(value, dict) else "failed"
@@ -278,15 +297,11 @@ class TrialSweeper(BasicSweeper):
             del results
             done = start + len(batch)
             elapsed = time.perf_counter() - run_started
-            eta = elapsed / done * (len(pending) - done)
             log.info(
-                "progress: %d/%d trials (%d ok, %d failed) in %.0f s, ETA %.0f s",
-                done,
-                len(pending),
+                "progress: trials %s (%d ok, %d failed)",
+                progress_text(done, len(pending), elapsed),
                 n_ok,
                 n_failed,
-                elapsed,
-                eta,
             )
 
         wall = time.perf_counter() - started
@@ -306,14 +321,7 @@ class TrialSweeper(BasicSweeper):
         records.write_bytes_atomic(
             results_dir / records.SUMMARY_FILE, records.json_text(summary).encode()
         )
-        log.info(
-            "%s finished: %d ok, %d failed, %d already done, wall %.1f s",
-            experiment,
-            n_ok,
-            n_failed,
-            len(planned) - len(pending),
-            wall,
-        )
+        log.info("%s", finished_line(experiment, len(planned), n_ok, n_failed, n_skipped, wall))
         for f in failures:
             log.warning(
                 "FAILED %s/%s/%s/trial_%02d: %s",
@@ -328,4 +336,46 @@ class TrialSweeper(BasicSweeper):
         return summary
 
 
-__all__ = ["PlannedTrial", "SweepConfigError", "TrialSweeper"]
+def finished_line(
+    experiment: str, n_trials: int, n_ok: int, n_failed: int, n_skipped: int, wall: float
+) -> str:
+    """The sweep's last line, in words that fit what happened.
+
+    Parameters
+    ----------
+    experiment
+        The experiment's name.
+    n_trials
+        Trials of the sweep (the manifest).
+    n_ok, n_failed
+        Trials run in this sweep that ended ok / failed.
+    n_skipped
+        Trials a job found done after the pre-flight (a concurrent sweep wrote them).
+    wall
+        Wall time of the sweep in s.
+
+    Returns
+    -------
+    str
+        For example ``smoke: all 18 trials were already done; nothing ran (0.4 s)`` or
+        ``smoke finished in 52.0 s: ran 6 trials (6 ok, 0 failed); 12 were already done``.
+    """
+    ran = n_ok + n_failed
+    done_before = n_trials - ran - n_skipped
+    if ran == 0:
+        return (
+            f"{experiment}: all {n_trials} trials were already done; nothing ran ({wall:.1f} s; "
+            "hydra.sweeper.skip_done=false reruns them)"
+        )
+    text = (
+        f"{experiment} finished in {wall:.1f} s: ran {ran} trial{'' if ran == 1 else 's'} "
+        f"({n_ok} ok, {n_failed} failed)"
+    )
+    if done_before:
+        text += f"; {done_before} {'was' if done_before == 1 else 'were'} already done"
+    if n_skipped:
+        text += f"; {n_skipped} found done when their job started"
+    return text
+
+
+__all__ = ["PlannedTrial", "SweepConfigError", "TrialSweeper", "finished_line"]

@@ -93,8 +93,9 @@ def test_sweep_prints_progress_but_not_the_launchers_per_job_lines(
 ) -> None:
     _, stdout = tiny_sweep
     assert "tiny: 4 trials (0 already done), 4 to run on 2 workers" in stdout
-    assert "progress: 4/4 trials (4 ok, 0 failed)" in stdout
-    assert "tiny finished: 4 ok, 0 failed" in stdout
+    assert "progress: trials 4/4 (100%) in " in stdout
+    assert "(4 ok, 0 failed)" in stdout
+    assert "tiny finished in " in stdout and ": ran 4 trials (4 ok, 0 failed)" in stdout
     # The joblib launcher's INFO lines ("Joblib.Parallel(...)", "#0 : env=...") are silenced
     # by conf/hydra/hydra_logging/sweep.yaml.
     assert "Joblib.Parallel" not in stdout
@@ -273,11 +274,16 @@ def test_failing_trial_is_recorded_and_the_sweep_goes_on(tmp_path: Path) -> None
 def test_bad_override_fails_before_any_trial(tmp_path: Path, override: str, named: str) -> None:
     results = tmp_path / "results"
     proc = run_sweep(results, override, cwd=tmp_path, check=False)
-    output = proc.stdout + proc.stderr
-    assert proc.returncode != 0
-    assert named in output
+    # The message is the whole error output: at most 3 lines, exit 2, naming key and value,
+    # and blaming the command line, where the value came from.
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2, proc.stderr
+    assert 1 <= len(lines) <= 3, proc.stderr
+    assert lines[0].startswith("error: command line")
+    assert "Traceback" not in proc.stderr
+    assert named in proc.stderr
     value = override.split("=", 1)[1]
-    assert value in output, output
+    assert value in proc.stderr
     # No trial started: no trial directory, no manifest (pre-flight comes first).
     assert not results.exists() or sorted(p.name for p in results.iterdir()) in ([], [".hydra"])
 
