@@ -33,11 +33,11 @@ def utc_now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
 
 
-def _git(*args: str) -> str | None:
+def _git(*args: str, root: Path = REPO_ROOT) -> str | None:
     try:
         out = subprocess.run(
             ["git", *args],
-            cwd=REPO_ROOT,
+            cwd=root,
             capture_output=True,
             text=True,
             timeout=10,
@@ -48,16 +48,24 @@ def _git(*args: str) -> str | None:
     return out.stdout.strip()
 
 
+def git_state(root: Path) -> dict[str, Any]:
+    """Git commit and dirty flag of the checkout at ``root``.
+
+    Dirty means any change ``git status`` reports: a modified or staged tracked file, or an
+    untracked file git does not ignore (a new ``conf/human/*.yaml`` changes what a sweep runs
+    as much as an edit does). Results directories, virtual environments and caches are ignored
+    by git (``.gitignore``), so they do not make the tree dirty. Both are None outside a git
+    checkout.
+    """
+    commit = _git("rev-parse", "HEAD", root=root)
+    status = _git("status", "--porcelain", "--untracked-files=normal", root=root)
+    return {"git_commit": commit, "git_dirty": bool(status) if status is not None else None}
+
+
 @functools.cache
 def code_version() -> dict[str, Any]:
-    """Git commit and dirty flag of the checkout the code runs from (cached per process).
-
-    Results directories, virtual environments and caches are ignored by git, so they do not
-    make the tree dirty.
-    """
-    commit = _git("rev-parse", "HEAD")
-    status = _git("status", "--porcelain", "--untracked-files=no")
-    return {"git_commit": commit, "git_dirty": bool(status) if status is not None else None}
+    """:func:`git_state` of the checkout the code runs from (cached per process)."""
+    return git_state(REPO_ROOT)
 
 
 @functools.cache
