@@ -3,10 +3,13 @@
 Usage::
 
     python -m envs2d.render --all --out results/figures
-    python -m envs2d.render --env conf/env/env1.yaml --human conf/human/indep.yaml --out DIR
+    python -m envs2d.render --env env1 --human indep --out DIR
+    python -m envs2d.render --env path/to/myenv.yaml --out DIR
 
-One PNG per environment, one panel per behaviour: the box, the obstacle, the policy's move in
-every cell, the goal, the parked robot (S2.5) and a few noisy human rollouts.
+``--env`` and ``--human`` take a config name (``env1``, as in ``env=env1`` elsewhere: the file
+``CONF/env/env1.yaml``) or a path to a YAML file. One PNG per environment, one panel per
+behaviour: the box, the obstacle, the policy's move in every cell, the goal, the parked robot
+(S2.5) and a few noisy human rollouts, each ending in a marked point.
 """
 
 from __future__ import annotations
@@ -33,6 +36,10 @@ from envs2d.world import World, WorldParams
 
 PAPER_ORDER = ("indep", "to_robot", "away_robot")
 """Behaviours in the paper's column order (S1.3, S10); any others follow by file name."""
+ROBOT_COLOUR = "tab:red"
+"""The parked robot's disc; no rollout uses this colour."""
+ROLLOUT_COLOURS = ("tab:purple", "tab:orange", "tab:cyan", "tab:brown", "tab:pink", "tab:olive")
+"""One colour per rollout of a panel (cycled)."""
 
 
 @dataclass(frozen=True)
@@ -114,7 +121,9 @@ def draw_environment(
         label="human start",
     )
     ax.add_patch(
-        Circle(robot, collision_distance, color="tab:red", zorder=5, label="robot (collision disc)")
+        Circle(
+            robot, collision_distance, color=ROBOT_COLOUR, zorder=5, label="robot (collision disc)"
+        )
     )
     ax.set_xlim(low - 0.02, high + 0.02)
     ax.set_ylim(low - 0.02, high + 0.02)
@@ -136,10 +145,9 @@ def render_environment(
     grid = Grid(world_params.grid)
     policy = solve_policy(grid, environment, world_params.mdp)
     size = params.panel_size
-    fig, axes = plt.subplots(1, len(behaviours), figsize=(size * len(behaviours), size + 0.6))
+    fig, axes = plt.subplots(1, len(behaviours), figsize=(size * len(behaviours), size + 1.2))
     axes_list = np.atleast_1d(axes)
     seeds = np.random.SeedSequence(params.seed).spawn(len(behaviours) * params.n_rollouts)
-    colours = plt.get_cmap("tab10")
     for b, (ax, behaviour) in enumerate(zip(axes_list, behaviours, strict=True)):
         draw_environment(
             ax, environment, grid, policy, params.robot_position, world_params.contact_distance
@@ -147,15 +155,37 @@ def render_environment(
         for r in range(params.n_rollouts):
             rng = np.random.default_rng(seeds[b * params.n_rollouts + r])
             rollout = simulate_rollout(environment, behaviour, rng, policy, params, world_params)
-            ax.plot(rollout[:, 0], rollout[:, 1], lw=1.0, color=colours(r + 1), zorder=3)
-            ax.plot(*rollout[-1], marker="x", ms=7, color=colours(r + 1), zorder=4)
+            colour = ROLLOUT_COLOURS[r % len(ROLLOUT_COLOURS)]
+            ax.plot(
+                rollout[:, 0],
+                rollout[:, 1],
+                lw=0.9,
+                color=colour,
+                alpha=0.85,
+                zorder=3,
+                label=f"rollout {r + 1}",
+            )
+            # End markers above everything else (paths, goal), white-edged to stand out.
+            ax.plot(
+                *rollout[-1],
+                marker="X",
+                ms=10,
+                color=colour,
+                mec="white",
+                mew=1.2,
+                ls="none",
+                zorder=7,
+                label="end of a rollout" if r == 0 else None,
+            )
         ax.set_title(f"{environment.name}: {behaviour.label} ({behaviour.name})")
-    axes_list[0].legend(loc="lower left", fontsize=7)
+    # One legend for all panels, below them, where it covers no data.
+    handles, labels = axes_list[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncols=min(len(labels), 7), frameon=False)
     fig.suptitle(
-        f"{params.n_rollouts} rollouts x {params.n_steps} s per behaviour; "
-        "arrows: MDP policy; x: end of a rollout"
+        f"{params.n_rollouts} rollouts x {params.n_steps} s per behaviour next to the parked "
+        "robot; arrows: MDP policy"
     )
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{environment.name}.png"
     fig.savefig(path, dpi=params.dpi)
@@ -163,11 +193,53 @@ def render_environment(
     return path
 
 
+def config_file(conf: Path, group: str, name: str) -> Path:
+    """The YAML file of a config name (``env1`` -> ``CONF/env/env1.yaml``) or a path as given.
+
+    Parameters
+    ----------
+    conf
+        The config directory.
+    group
+        ``env`` or ``human``.
+    name
+        A config name, as on the Hydra command line (``env=env1``), or a path to a YAML file.
+
+    Returns
+    -------
+    Path
+        An existing file.
+
+    Raises
+    ------
+    FileNotFoundError
+        Neither a config of that name nor a file; the message lists the available names.
+    """
+    for candidate in (conf / group / f"{name}.yaml", Path(name)):
+        if candidate.is_file():
+            return candidate
+    available = ", ".join(sorted(p.stem for p in (conf / group).glob("*.yaml")))
+    raise FileNotFoundError(
+        f"--{group} {name}: no {conf / group / (name + '.yaml')} and no such file "
+        f"(available: {available})"
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> None:
     """Command-line entry point (see the module docstring)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--env", action="append", default=[], help="an environment YAML file")
-    parser.add_argument("--human", action="append", default=[], help="a behaviour YAML file")
+    parser.add_argument(
+        "--env",
+        action="append",
+        default=[],
+        help="an environment: config name (env1, as env=env1 elsewhere) or YAML file",
+    )
+    parser.add_argument(
+        "--human",
+        action="append",
+        default=[],
+        help="a behaviour: config name (indep) or YAML file",
+    )
     parser.add_argument("--all", action="store_true", help="every file under CONF/env")
     parser.add_argument("--conf", type=Path, default=CONF_DIR, help="config directory")
     parser.add_argument("--out", type=Path, required=True, help="output directory")
@@ -175,12 +247,16 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--steps", type=int, default=RenderParams.n_steps)
     parser.add_argument("--seed", type=int, default=RenderParams.seed)
     args = parser.parse_args(argv)
-    env_files = [Path(p) for p in args.env]
+    try:
+        env_files = [config_file(args.conf, "env", name) for name in args.env]
+        human_files = [config_file(args.conf, "human", name) for name in args.human]
+    except FileNotFoundError as error:
+        parser.error(str(error))
     if args.all:
         env_files += sorted((args.conf / "env").glob("*.yaml"))
     if not env_files:
-        parser.error("give --env FILE or --all")
-    human_files = [Path(p) for p in args.human] or sorted((args.conf / "human").glob("*.yaml"))
+        parser.error("give --env NAME (or FILE) or --all")
+    human_files = human_files or sorted((args.conf / "human").glob("*.yaml"))
     behaviours = sorted(
         (load_behaviour_file(path) for path in human_files),
         key=lambda b: PAPER_ORDER.index(b.name) if b.name in PAPER_ORDER else len(PAPER_ORDER),

@@ -3,9 +3,15 @@
 from __future__ import annotations
 
 from pathlib import Path
+from unittest.mock import patch
 
-from envs2d.files import CONF_DIR
-from envs2d.render import main
+import pytest
+from matplotlib.colors import to_rgba
+from matplotlib.figure import Figure
+
+from envs2d import render
+from envs2d.files import CONF_DIR, load_behaviour_file, load_environment_file
+from envs2d.render import config_file, main, render_environment
 
 
 def test_render_writes_one_png_per_environment(tmp_path: Path) -> None:
@@ -27,3 +33,47 @@ def test_render_writes_one_png_per_environment(tmp_path: Path) -> None:
     )
     image = tmp_path / "env2.png"
     assert image.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_render_takes_config_names_like_the_rest_of_the_project(tmp_path: Path) -> None:
+    main(
+        [
+            "--env",
+            "env2",
+            "--human",
+            "indep",
+            "--rollouts",
+            "1",
+            "--steps",
+            "1",
+            "--out",
+            f"{tmp_path}",
+        ]
+    )
+    assert (tmp_path / "env2.png").is_file()
+    assert config_file(CONF_DIR, "env", "env2") == CONF_DIR / "env" / "env2.yaml"
+    with pytest.raises(FileNotFoundError, match="available: env1, env2, env3, env4, env5"):
+        config_file(CONF_DIR, "env", "myenv")
+
+
+def test_rollouts_never_take_the_robots_colour_and_their_ends_are_on_top(tmp_path: Path) -> None:
+    shown: list[Figure] = []
+    with patch.object(render.plt, "close", side_effect=shown.append):
+        render_environment(
+            load_environment_file(CONF_DIR / "env" / "env1.yaml"),
+            [load_behaviour_file(CONF_DIR / "human" / "indep.yaml")],
+            tmp_path,
+            render.RenderParams(n_rollouts=4, n_steps=2),
+        )
+    (fig,) = shown
+    (ax,) = fig.axes
+    robot = to_rgba(render.ROBOT_COLOUR)
+    lines = [line for line in ax.get_lines() if str(line.get_label()).startswith("rollout")]
+    ends = [line for line in ax.get_lines() if line.get_marker() == "X"]
+    assert len(lines) == 4 and len(ends) == 4
+    assert all(to_rgba(line.get_color()) != robot for line in lines + ends)
+    assert len({line.get_color() for line in lines}) == 4
+    top = max(a.get_zorder() for a in [*ax.patches, *ax.collections, *lines])
+    assert all(end.get_zorder() > top for end in ends)
+    # The legend sits below the panels (a figure legend), not over the data.
+    assert ax.get_legend() is None and len(fig.legends) == 1
