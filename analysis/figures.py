@@ -774,10 +774,21 @@ def snapshot_extent(records: Sequence[LoadedRecord], steps: Sequence[int]) -> tu
     return (float(every.min()) - VIEW_MARGIN, float(every.max()) + VIEW_MARGIN)
 
 
-def _draw_snapshot(
-    ax: Axes, record: LoadedRecord, step: int, initial_inputs: np.ndarray | None = None
-) -> list[str]:
-    """Draw one planner's panel; returns notes on what could not be drawn."""
+def draw_workspace(ax: Axes, config: Mapping[str, Any]) -> list[str]:
+    """The human's box, the obstacle (S1.2), the robot's goal region and the human's goal.
+
+    Parameters
+    ----------
+    ax
+        The axes.
+    config
+        A record's resolved config (obstacle and robot goal are read from it).
+
+    Returns
+    -------
+    list of str
+        Notes on what could not be drawn.
+    """
     notes = []
     half = GRID_SPACING / 2
     low = GRID_CENTRE_MIN - half
@@ -794,7 +805,7 @@ def _draw_snapshot(
             label="human's box",
         )
     )
-    box = obstacle_box(record.config)
+    box = obstacle_box(config)
     if box is None:
         notes.append("obstacle not drawn: config.env.obstacle.ix/iy missing")
     else:
@@ -809,6 +820,24 @@ def _draw_snapshot(
                 label="obstacle (constrains only the human)",
             )
         )
+    goal = robot_goal(config)
+    if goal is None:
+        notes.append("robot goal not drawn: config.robot.goal missing")
+    else:
+        ax.add_patch(plt.Circle(tuple(goal), GOAL_RADIUS, fill=False, ec="tab:orange", lw=1.2))
+        ax.plot(*goal, "*", color="tab:orange", ms=12, label="robot goal (radius 0.1 m)")
+    ax.plot(*HUMAN_GOAL, "P", color="k", ms=8, mfc="white", label="human goal")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    return notes
+
+
+def _draw_snapshot(
+    ax: Axes, record: LoadedRecord, step: int, initial_inputs: np.ndarray | None = None
+) -> list[str]:
+    """Draw one planner's panel; returns notes on what could not be drawn."""
+    notes = draw_workspace(ax, record.config)
     s = record.steps[step]
     outlines = [ellipse_outline(ell.centre, ell.shape) for ell in s.ellipsoids.position]
     for t, (ell, outline) in enumerate(zip(s.ellipsoids.position, outlines, strict=True)):
@@ -865,16 +894,6 @@ def _draw_snapshot(
         notes.append("no plan recorded at this step")
     ax.plot(*s.human_position, "o", color="k", ms=8, label="human $p_H$")
     ax.plot(*s.robot_position, "s", color=PLAN_COLOUR, mec="k", ms=8, label="robot $p_R$")
-    goal = robot_goal(record.config)
-    if goal is None:
-        notes.append("robot goal not drawn: config.robot.goal missing")
-    else:
-        ax.add_patch(plt.Circle(tuple(goal), GOAL_RADIUS, fill=False, ec="tab:orange", lw=1.2))
-        ax.plot(*goal, "*", color="tab:orange", ms=12, label="robot goal (radius 0.1 m)")
-    ax.plot(*HUMAN_GOAL, "P", color="k", ms=8, mfc="white", label="human goal")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (m)")
-    ax.set_ylabel("y (m)")
     ax.set_title(f"{planner_label(record.key.planner)}: plan {s.plan_status}")
     return notes
 

@@ -115,3 +115,14 @@ def test_cluster_doc_never_tells_users_to_run_ray_stop() -> None:
     assert not [c for c in commands if re.match(r"(\S*/)?ray stop\b", c)]
     bare = [c for c in commands if re.search(r"(^|[\s=(])(python|ray|pip)\s", c)]
     assert bare == [], "commands should run the project's .venv/bin/... as the README does"
+
+
+def test_every_relative_link_of_the_readme_and_docs_exists() -> None:
+    broken = []
+    for doc in [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]:
+        for target in re.findall(r"\]\(([^)#\s]+)(?:#[^)]*)?\)", doc.read_text(encoding="utf-8")):
+            if "://" in target:
+                continue
+            if not (doc.parent / target).exists():
+                broken.append(f"{doc.relative_to(REPO)}: {target}")
+    assert broken == []
