@@ -27,11 +27,18 @@ Every expected trial is in exactly one state:
     the reason).
 
 Records under ``DIR`` whose trial is not in the manifest are counted as ``unexpected``.
+
+A finished run kept as compact records (docs/records.md), such as the committed
+``results/paper/records``, is counted the same way from its condition files: ``DIR`` may be the
+compact directory itself or the folder that holds it as ``records/`` (so ``make status
+EXP=paper`` counts the committed run on a fresh clone). Only each trial's key and status are
+read here; ``python -m analysis`` reads and checks the records in full.
 """
 
 from __future__ import annotations
 
 import argparse
+import gzip
 import json
 import sys
 from collections import Counter
@@ -45,6 +52,9 @@ from pipeline.manifest import read_manifest
 
 #: States of an expected trial, in display order.
 STATES = ("ok", "failed", "pending", "missing", "unreadable")
+#: The marker file of a compact directory and the subfolder a run keeps one in (docs/records.md).
+COMPACT_MARKER = "compact.json"
+COMPACT_SUBDIR = "records"
 
 
 @dataclass(frozen=True)
@@ -80,6 +90,8 @@ class SweepStatus:
     """Records under the results folder whose trial is not in the manifest."""
     planners: tuple[str, ...] = field(default=())
     """Planners in manifest order."""
+    compact: bool = False
+    """The records were read from a compact directory (a finished run, docs/records.md)."""
 
     def counts(self, planner: str | None = None) -> dict[str, int]:
         """Number of trials per state, for one planner or (None) for all."""
@@ -103,6 +115,7 @@ class SweepStatus:
             "experiment": self.experiment,
             "created_at": self.created_at,
             "finished": self.finished,
+            "compact": self.compact,
             "n_trials": len(self.trials),
             "total": self.counts(),
             "per_planner": {p: self.counts(p) for p in self.planners},
@@ -141,6 +154,93 @@ def _count_unexpected(results_dir: Path, expected: set[Path]) -> int:
     return len(found - expected)
 
 
+def compact_directory(results_dir: Path) -> Path | None:
+    """The compact directory at ``results_dir`` or its ``records/`` subfolder; None if neither."""
+    for candidate in (results_dir, results_dir / COMPACT_SUBDIR):
+        if (candidate / COMPACT_MARKER).is_file():
+            return candidate
+    return None
+
+
+def compact_states(root: Path) -> dict[records.TrialKey, tuple[str, str | None]]:
+    """State and error line of every trial line in a compact directory's condition files.
+
+    Parameters
+    ----------
+    root : Path
+        A compact directory (holds ``compact.json``).
+
+    Returns
+    -------
+    dict
+        Trial key -> (``ok`` | ``failed`` | ``unreadable``, first line of the error or None).
+
+    Raises
+    ------
+    ValueError
+        The marker cannot be read (the message names the file).
+    """
+    marker_path = root / COMPACT_MARKER
+    try:
+        files = json.loads(marker_path.read_text(encoding="utf-8"))["files"]
+    except (OSError, ValueError, KeyError, TypeError) as error:
+        raise ValueError(f"{marker_path}: not a compact-records marker ({error})") from error
+    states: dict[records.TrialKey, tuple[str, str | None]] = {}
+    for name in files:
+        path = root / name
+        try:
+            with gzip.open(path, "rt", encoding="utf-8") as stream:
+                next(stream, None)  # line 1: the condition's header
+                for line in stream:
+                    record = json.loads(line)["record"]
+                    entry = record["key"]
+                    key = records.TrialKey(
+                        str(entry["env"]),
+                        str(entry["human"]),
+                        str(entry["planner"]),
+                        int(entry["trial"]),
+                    )
+                    status = record.get("status")
+                    if status == records.STATUS_OK:
+                        states[key] = ("ok", None)
+                    elif status == records.STATUS_FAILED:
+                        why = record.get("error") or {}
+                        states[key] = (
+                            "failed",
+                            _error_line(
+                                records.TrialError(
+                                    str(why.get("type", "Error")),
+                                    str(why.get("message", "")),
+                                    "",
+                                )
+                            ),
+                        )
+        except (OSError, ValueError, KeyError, TypeError, EOFError) as error:
+            raise ValueError(f"{path}: cannot read its trial lines ({error})") from error
+    return states
+
+
+def _compact_status(root: Path) -> SweepStatus:
+    manifest = read_manifest(root)
+    found = compact_states(root)
+    states: list[TrialState] = []
+    planners: dict[str, None] = {}
+    for key in manifest.trials:
+        planners[key.planner] = None
+        state, error = found.get(key, ("missing", None))
+        states.append(TrialState(key.env, key.human, key.planner, key.trial, state, error))
+    return SweepStatus(
+        results_dir=root,
+        experiment=manifest.experiment,
+        created_at=manifest.created_at or "",
+        finished=True,
+        trials=tuple(states),
+        n_unexpected=len(set(found) - set(manifest.trials)),
+        planners=tuple(planners),
+        compact=True,
+    )
+
+
 def sweep_status(results_dir: str | Path) -> SweepStatus:
     """Read the manifest of ``results_dir`` and the state of every trial it expects.
 
@@ -159,6 +259,9 @@ def sweep_status(results_dir: str | Path) -> SweepStatus:
         No manifest, or a manifest that is not valid (the message names the path).
     """
     root = Path(results_dir)
+    compact = compact_directory(root)
+    if compact is not None and (compact == root or not (root / records.MANIFEST_FILE).is_file()):
+        return _compact_status(compact)
     manifest = read_manifest(root)
     created_at = manifest.created_at or ""
     finished = False
@@ -192,7 +295,9 @@ def sweep_status(results_dir: str | Path) -> SweepStatus:
 
 def format_status(status: SweepStatus) -> str:
     """Human-readable table of a :class:`SweepStatus`, failures listed by key."""
-    if status.finished:
+    if status.compact:
+        phase = "finished, kept as compact records (docs/records.md)"
+    elif status.finished:
         phase = "finished"
     else:
         phase = "running or interrupted (pending = running or not started)"

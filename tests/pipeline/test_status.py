@@ -93,3 +93,41 @@ def test_command_line(sweep: Path, capsys: pytest.CaptureFixture[str]) -> None:
 def test_command_line_without_manifest(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main([str(tmp_path)]) == 2
     assert "no manifest" in capsys.readouterr().err
+
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def test_status_counts_compact_records_like_the_analysis(
+    sweep: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from analysis.compact import compact_directory
+
+    (sweep / records.SUMMARY_FILE).write_text(json.dumps({"finished_at": utc_now()}))
+    run = tmp_path / "run"
+    compact_directory(sweep, run / "records", skip_unreadable=True)
+    for where in (run, run / "records"):  # the folder holding records/, or records/ itself
+        status = sweep_status(where)
+        assert status.compact and status.finished
+        assert status.counts() == {
+            "ok": 2,
+            "failed": 1,
+            "pending": 0,
+            "missing": 3,
+            "unreadable": 0,
+        }
+        assert [t.error for t in status.failures] == [
+            "RuntimeError: No such IPOPT option: x / second line"
+        ]
+    assert main([str(run)]) == 0
+    assert "kept as compact records" in capsys.readouterr().out
+
+
+@pytest.mark.skipif(
+    not (REPO / "results" / "paper" / "records" / "compact.json").is_file(),
+    reason="no committed paper run",
+)
+def test_status_of_the_committed_paper_run_is_1350_ok() -> None:
+    status = sweep_status(REPO / "results" / "paper")
+    assert status.counts()["ok"] == len(status.trials) == 1350
+    assert status.complete
