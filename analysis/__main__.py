@@ -58,7 +58,7 @@ from analysis.figures import (
     fig_safe_collisions,
     save_figure,
 )
-from analysis.records import TrialKey
+from analysis.records import LoadedRecord, TrialKey
 from analysis.report import (
     ReportInputs,
     analysis_run,
@@ -187,6 +187,14 @@ def tests_frame(
     return frame[first + [c for c in frame.columns if c not in first]]
 
 
+def initial_gp_inputs(record: LoadedRecord) -> np.ndarray | None:
+    """The human positions ``pH`` (n, 2) of the record's initial dataset; None if not stored."""
+    gp = record.gp
+    if gp is None or gp.initial_inputs is None:
+        return None
+    return np.asarray(gp.initial_inputs, dtype=float)[:, :2]
+
+
 def impact_potentials(audit: AuditResult) -> dict[str, np.ndarray]:
     """Planner -> the largest impact potential of each of its recomputed collisions (S8)."""
     out: dict[str, list[float]] = {}
@@ -267,7 +275,7 @@ def run(args: argparse.Namespace, command: str) -> int:
         ca_rec = collection.records[
             TrialKey(snapshot.env, snapshot.human, snapshot.ca, snapshot.trial)
         ]
-        fig, notes = fig4_snapshot(casi_rec, ca_rec, snapshot)
+        fig, notes = fig4_snapshot(casi_rec, ca_rec, snapshot, initial_gp_inputs(casi_rec))
         figures += save_figure(fig, out_dir, "fig4_snapshot")
     elif args.fig4 is not None:
         print(

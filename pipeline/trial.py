@@ -242,6 +242,7 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
             noise_variance=_array(hyperparameters.noise_variance),
         ),
         dataset_sha256=dataset_digest(data.inputs, data.outputs),
+        initial_inputs=_array(data.inputs),
     )
     return TrialOutcome(
         seed=seed,

@@ -114,6 +114,9 @@ class GPRecord:
     """SHA-256 of the initial dataset's inputs and outputs (float64 bytes): the three planners
     of one (env, behaviour, trial) must share it (S1.5). Absent in records written before it
     was added; their pairing is checked on ``n_initial`` and the hyper-parameters."""
+    initial_inputs: np.ndarray | None = field(default=None, metadata=shaped("n_initial", "n_in"))
+    """The initial dataset's GP inputs ``[pH, pR]`` (S2.5), the GP's training inputs before the
+    trial adds its own (Fig. 4 draws them). Absent in records written before it was added."""
 
 
 @dataclass(frozen=True)

@@ -106,6 +106,13 @@ def test_planners_share_seed_and_initial_data(settings_for: SettingsFor) -> None
     assert len({o.gp.dataset_sha256 for o in outcomes}) == 1
     fits = {records.json_text(records.codec.encode(o.gp.hyperparameters)) for o in outcomes}
     assert len(fits) == 1
+    # The initial dataset's GP inputs are in the record (Fig. 4 draws them): 45 pairs
+    # [pH, pR] with the robot parked at pR0, the same for every planner.
+    inputs = [o.gp.initial_inputs for o in outcomes]
+    assert all(x is not None and x.shape == (45, 4) for x in inputs)
+    assert all(np.array_equal(x, inputs[0]) for x in inputs)
+    assert np.allclose(inputs[0][:, 2:], [0.4, 0.0])  # S2.5: the robot parked at pR0
+    assert np.allclose(inputs[0][[0, 15, 30], :2], [[0.3, 0.0], [0.25, 0.0], [0.35, 0.0]])
     other = run_trial(settings_for("planner=ca", "trial=6", "loop.max_steps=1"))
     assert other.seed != outcomes[0].seed
     assert other.gp.dataset_sha256 != outcomes[0].gp.dataset_sha256
@@ -120,6 +127,12 @@ def test_record_on_disk_is_strict_json_with_trajectory(settings_for: SettingsFor
     assert on_disk["config_hash"] == records.config_hash(settings.config) == record.config_hash
     assert on_disk == json.loads(records.json_text(record.to_json()))
     assert records.check_trial(directory, settings.key).state == "ok"
+    # The analysis finds the initial GP inputs that Fig. 4 draws at step 0.
+    from analysis.__main__ import initial_gp_inputs
+    from analysis.records import load_record
+
+    drawn = initial_gp_inputs(load_record(directory / records.RECORD_FILE))
+    assert drawn is not None and drawn.shape == (45, 2)
     with np.load(directory / records.TRAJECTORY_FILE) as data:
         assert data["human_position"].shape == (2, 101, 2)
     assert not [p for p in directory.iterdir() if p.name.endswith(".tmp")]
