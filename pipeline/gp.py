@@ -33,6 +33,9 @@ __all__ = [
     "VARIANCE_FLOOR",
     "GPHyperparameters",
     "GPPosterior",
+    "PosteriorJitter",
+    "fit_hyperparameters_gpy",
+    "gpy_negative_log_likelihood",
     "fit_hyperparameters",
     "log_marginal_likelihood",
     "negative_log_marginal_likelihood",
@@ -397,6 +400,234 @@ def fit_hyperparameters(
     )
 
 
+# ------------------------------------------------------------------ the original's GPy fit
+
+#: GPy's positivity transform "Logexp" (paramz): ``theta = log(1 + exp(x))``, linear above 36.
+LOGEXP_LINEAR_ABOVE = 36.0
+_LOG_FLOAT_MAX = math.log(np.finfo(np.float64).max)
+#: GPy's exact inference adds this to the noise variance in every factorisation (ORIGINAL 3).
+GPY_INFERENCE_JITTER = 1e-8
+#: GPy's ``optimize(max_iters=1000)``: L-BFGS-B ``maxiter`` and ``maxfun`` (ORIGINAL 3).
+GPY_MAX_ITERATIONS = 1000
+#: GPy's ``jitchol``: on a failed Cholesky, add ``mean(diag) * 1e-6``, times 10 per retry.
+GPY_JITCHOL_START = 1e-6
+GPY_JITCHOL_TRIES = 5
+
+
+def _logexp(x: FloatArray) -> FloatArray:
+    """GPy's Logexp transform, optimiser space -> positive parameters."""
+    clipped = np.clip(x, -_LOG_FLOAT_MAX, LOGEXP_LINEAR_ABOVE)
+    return np.where(x > LOGEXP_LINEAR_ABOVE, x, np.log1p(np.exp(clipped)))
+
+
+def _logexp_inverse(theta: FloatArray) -> FloatArray:
+    """Inverse of :func:`_logexp`."""
+    return np.where(theta > LOGEXP_LINEAR_ABOVE, theta, np.log(np.expm1(theta)))
+
+
+def _logexp_gradient_factor(theta: FloatArray) -> FloatArray:
+    """``d theta / d x`` at ``theta`` (chain rule from parameters to optimiser space)."""
+    return np.where(theta > LOGEXP_LINEAR_ABOVE, 1.0, -np.expm1(-theta))
+
+
+def _gpy_cholesky(matrix: FloatArray) -> FloatArray:
+    """GPy's ``jitchol``: LAPACK ``dpotrf``, then growing diagonal jitter on failure."""
+    factor, info = scipy.linalg.lapack.dpotrf(matrix, lower=1)
+    if info == 0:
+        return np.tril(factor)
+    diagonal = np.diag(matrix)
+    if np.any(diagonal <= 0.0):
+        raise np.linalg.LinAlgError("not positive definite: non-positive diagonal elements")
+    jitter = float(diagonal.mean()) * GPY_JITCHOL_START
+    for _ in range(GPY_JITCHOL_TRIES):
+        try:
+            return np.linalg.cholesky(matrix + jitter * np.eye(matrix.shape[0]))
+        except np.linalg.LinAlgError:
+            jitter *= 10.0
+    raise np.linalg.LinAlgError("not positive definite, even with jitter")
+
+
+def _gpy_scaled_distance(inputs: FloatArray, lengthscales: FloatArray) -> FloatArray:
+    """GPy's stationary-kernel distance ``r``: expanded squares, zero diagonal, clipped at 0."""
+    scaled = inputs / lengthscales
+    squares = np.sum(np.square(scaled), axis=1)
+    gram = scipy.linalg.blas.dsyrk(1.0, scaled)  # upper triangle of X X^T, as GPy's tdot
+    gram = np.triu(gram) + np.triu(gram, 1).T
+    r2 = -2.0 * gram + (squares[:, None] + squares[None, :])
+    np.fill_diagonal(r2, 0.0)
+    return np.sqrt(np.clip(r2, 0.0, np.inf))
+
+
+def gpy_negative_log_likelihood(
+    optimizer_array: FloatArray, inputs: FloatArray, target: FloatArray
+) -> tuple[float, FloatArray, FloatArray]:
+    """GPy's objective of one output's GP and its gradient in optimiser space (ORIGINAL 3).
+
+    The parameters are ``theta = Logexp(x) = [s^2, l_1..l_n_in, sn^2]`` (GPy's order: kernel
+    variance, ARD lengthscales, likelihood noise). The covariance is
+    ``K + (sn^2 + 1e-8) I`` (GPy's exact inference) and the distance is computed as GPy does.
+
+    Parameters
+    ----------
+    optimizer_array : ndarray, shape (n_in + 2,)
+        ``x``, the Logexp-transformed parameters.
+    inputs : ndarray, shape (n, n_in)
+    target : ndarray, shape (n,)
+
+    Returns
+    -------
+    value : float
+        ``-log p(y | theta)``.
+    gradient : ndarray, shape (n_in + 2,)
+        ``d value / d x``.
+    parameter_gradient : ndarray, shape (n_in + 2,)
+        ``d log p / d theta`` (GPy keeps it to answer a failed next evaluation).
+
+    Raises
+    ------
+    numpy.linalg.LinAlgError
+        If the covariance cannot be factorised even with GPy's jitter.
+    """
+    n, n_in = inputs.shape
+    theta = _logexp(optimizer_array)
+    signal_variance, lengthscales, noise = theta[0], theta[1 : 1 + n_in], theta[1 + n_in]
+    distance = _gpy_scaled_distance(inputs, lengthscales)
+    kernel = signal_variance * np.exp(-0.5 * distance**2)
+    covariance = kernel.copy()
+    covariance[np.diag_indices(n)] += noise + GPY_INFERENCE_JITTER
+    factor = _gpy_cholesky(covariance)
+    inverse, _ = scipy.linalg.lapack.dpotri(factor, lower=1)
+    inverse = np.tril(inverse) + np.tril(inverse, -1).T
+    alpha, _ = scipy.linalg.lapack.dpotrs(factor, target[:, None], lower=1)
+    log_det = 2.0 * float(np.sum(np.log(np.diag(factor))))
+    log_likelihood = 0.5 * (-n * _LOG_2PI - log_det - float(np.sum(alpha * target[:, None])))
+    gram = scipy.linalg.blas.dsyrk(1.0, alpha)
+    d_kernel = 0.5 * ((np.triu(gram) + np.triu(gram, 1).T) - inverse)  # d log p / d K
+    parameter_gradient = np.empty(n_in + 2)
+    parameter_gradient[0] = float(np.sum(kernel * d_kernel)) / signal_variance
+    with np.errstate(divide="ignore"):
+        inverse_distance = np.where(distance != 0.0, 1.0 / distance, 0.0)
+    weighted = -distance * kernel * d_kernel * inverse_distance  # dL/dr / r
+    for q in range(n_in):
+        difference = np.square(inputs[:, q : q + 1] - inputs[:, q : q + 1].T)
+        parameter_gradient[1 + q] = -float(np.sum(weighted * difference)) / lengthscales[q] ** 3
+    parameter_gradient[1 + n_in] = float(np.sum(np.diag(d_kernel)))
+    gradient = -parameter_gradient * _logexp_gradient_factor(theta)
+    return -log_likelihood, gradient, parameter_gradient
+
+
+def fit_hyperparameters_gpy(
+    inputs: ArrayLike,
+    targets: ArrayLike,
+    *,
+    initial_signal_variance: float = INITIAL_SIGNAL_VARIANCE,
+    initial_lengthscale: float = INITIAL_LENGTHSCALE,
+    initial_noise_variance: float = INITIAL_NOISE_VARIANCE,
+    noise_jitter: float = NOISE_JITTER,
+    max_iterations: int = GPY_MAX_ITERATIONS,
+) -> GPHyperparameters:
+    """The original implementation's hyper-parameter fit: GPy's procedure (ORIGINAL 3).
+
+    Per output, GPy 1.10's ``GPRegression(RBF(ARD)).optimize(max_iters=1000)`` re-implemented:
+    L-BFGS-B (``scipy.optimize.fmin_l_bfgs_b`` with ``maxiter = maxfun = 1000`` and scipy's
+    defaults ``m = 10``, ``factr = 1e7``, ``pgtol = 1e-5``) over GPy's Logexp-transformed
+    parameters, started at the transform of the S3 values, on GPy's objective
+    (:func:`gpy_negative_log_likelihood`). An evaluation whose covariance cannot be factorised
+    returns ``inf`` and the previous parameter gradient, clipped to ``+-1e10``, as paramz does.
+    The noise variance is then fixed at its optimum + ``noise_jitter``.
+
+    The objective equals GPy's own to rounding (tested against GPy's recorded evaluations). The
+    optimiser's path is not reproducible bit for bit across numpy/BLAS builds: on a flat
+    likelihood ridge L-BFGS-B stops where its relative-reduction test first fires, and that point
+    moves with the last bits of the objective (docs/fidelity.md).
+
+    Parameters
+    ----------
+    inputs : array_like, shape (n, n_in)
+    targets : array_like, shape (n, n_out)
+    initial_signal_variance, initial_lengthscale, initial_noise_variance : float
+        GPy's starting values (all 1, as S3).
+    noise_jitter : float
+        Added to the optimal noise variance (1e-5).
+    max_iterations : int
+        GPy's ``max_iters``.
+
+    Returns
+    -------
+    GPHyperparameters
+    """
+    z, y = _check_data(inputs, targets)
+    n_in, n_out = z.shape[1], y.shape[1]
+    start = _logexp_inverse(
+        np.concatenate(
+            ([initial_signal_variance], np.full(n_in, initial_lengthscale), [initial_noise_variance])
+        )
+    )
+    parameters = np.empty((n_out, n_in + 2))
+    for j in range(n_out):
+        target = y[:, j]
+        last = {"parameter_gradient": np.zeros(n_in + 2)}
+
+        def objective(x: FloatArray, target: FloatArray = target) -> tuple[float, FloatArray]:
+            try:
+                with np.errstate(over="ignore", invalid="ignore"):
+                    value, gradient, parameter_gradient = gpy_negative_log_likelihood(
+                        x, z, target
+                    )
+            except np.linalg.LinAlgError:
+                stale = -last["parameter_gradient"] * _logexp_gradient_factor(_logexp(x))
+                return math.inf, np.clip(stale, -1e10, 1e10)
+            last["parameter_gradient"] = parameter_gradient
+            return value, gradient
+
+        optimum, _, _ = scipy.optimize.fmin_l_bfgs_b(
+            objective, start, maxfun=max_iterations, maxiter=max_iterations
+        )
+        parameters[j] = _logexp(optimum)
+    return GPHyperparameters(
+        signal_variance=parameters[:, 0],
+        lengthscales=parameters[:, 1 : 1 + n_in],
+        noise_variance=parameters[:, 1 + n_in] + noise_jitter,
+    )
+
+
+@dataclass(frozen=True)
+class PosteriorJitter:
+    """Extra diagonal terms in the posterior's two factorisations (S3; ORIGINAL 3).
+
+    The corrected profile uses none: mean and variance share ``K + sn^2 I``. The original
+    implementation factorised twice, inconsistently: its mean weights ``alpha`` always come from
+    GPy's exact inference, which adds ``1e-8`` to the noise; its latent variance uses GPy's
+    inverse (the same ``1e-8``) right after the fit, but after every online update its own
+    inverse of ``K + (sn^2 + 1e-5) I``, i.e. one more ``1e-5`` (ORIGINAL 3, 11.1 item 5).
+
+    Attributes
+    ----------
+    mean : float
+        Added to the noise variance in ``alpha = (K + (sn^2 + mean) I)^-1 y``.
+    variance : float
+        Added to the noise variance in the latent variance's factor.
+    variance_after_update : float or None
+        ``variance`` of the posteriors that :meth:`GPPosterior.with_data` returns (None: the
+        same as ``variance``).
+    """
+
+    mean: float = 0.0
+    variance: float = 0.0
+    variance_after_update: float | None = None
+
+    def __post_init__(self) -> None:
+        values = (self.mean, self.variance, self.variance_after_update)
+        if any(v is not None and not (math.isfinite(v) and v >= 0.0) for v in values):
+            raise ValueError(f"jitters must be finite and >= 0, got {values}")
+
+    def after_update(self) -> PosteriorJitter:
+        """The jitter of a posterior after an online update (hyper-parameters fixed)."""
+        if self.variance_after_update is None:
+            return self
+        return PosteriorJitter(self.mean, self.variance_after_update, self.variance_after_update)
+
+
 @dataclass(frozen=True, eq=False)
 class GPPosterior:
     """Exact GP posterior for fixed hyper-parameters (S3).
@@ -410,21 +641,29 @@ class GPPosterior:
     hyperparameters : GPHyperparameters
     variance_floor : float
         Clamp of the latent variance before the square root (see :data:`VARIANCE_FLOOR`).
+    jitter : PosteriorJitter
+        Extra diagonal terms of the mean's and the variance's factorisation (none by default;
+        the ``original`` fidelity profile uses the original's, ORIGINAL 3).
 
     Attributes
     ----------
     cholesky : ndarray, shape (n_out, n, n)
-        Lower Cholesky factor ``L_j`` of ``K_j + sn_j^2 I``.
+        Lower Cholesky factor ``L_j`` of ``K_j + (sn_j^2 + jitter.mean) I``.
     alpha : ndarray, shape (n_out, n)
-        ``(K_j + sn_j^2 I)^-1 y_j``.
+        ``(K_j + (sn_j^2 + jitter.mean) I)^-1 y_j``.
+    variance_cholesky : ndarray, shape (n_out, n, n)
+        Lower Cholesky factor of ``K_j + (sn_j^2 + jitter.variance) I``, the factor of the
+        latent variance (the same array as ``cholesky`` when both jitters are equal).
     """
 
     inputs: FloatArray
     targets: FloatArray
     hyperparameters: GPHyperparameters
     variance_floor: float = VARIANCE_FLOOR
+    jitter: PosteriorJitter = field(default_factory=lambda: PosteriorJitter())
     cholesky: FloatArray = field(init=False, repr=False)
     alpha: FloatArray = field(init=False, repr=False)
+    variance_cholesky: FloatArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         z, y = _check_data(self.inputs, self.targets)
@@ -435,19 +674,27 @@ class GPPosterior:
                 f"(n_in={hp.n_in}, n_out={hp.n_out})"
             )
         n = z.shape[0]
+        jitter = self.jitter
         cholesky = np.empty((hp.n_out, n, n))
+        variance_cholesky = cholesky
+        if jitter.variance != jitter.mean:
+            variance_cholesky = np.empty((hp.n_out, n, n))
         alpha = np.empty((hp.n_out, n))
         for j in range(hp.n_out):
-            covariance = squared_exponential(
-                z, z, hp.signal_variance[j], hp.lengthscales[j]
-            ) + hp.noise_variance[j] * np.eye(n)
-            cholesky[j] = np.linalg.cholesky(covariance)
+            kernel = squared_exponential(z, z, hp.signal_variance[j], hp.lengthscales[j])
+            noise = hp.noise_variance[j]
+            cholesky[j] = np.linalg.cholesky(kernel + (noise + jitter.mean) * np.eye(n))
             alpha[j] = scipy.linalg.cho_solve((cholesky[j], True), y[:, j], check_finite=False)
+            if variance_cholesky is not cholesky:
+                variance_cholesky[j] = np.linalg.cholesky(
+                    kernel + (noise + jitter.variance) * np.eye(n)
+                )
         for name, value in (
             ("inputs", z),
             ("targets", y),
             ("cholesky", cholesky),
             ("alpha", alpha),
+            ("variance_cholesky", variance_cholesky),
         ):
             value = np.array(value, copy=True)
             value.setflags(write=False)
@@ -460,12 +707,12 @@ class GPPosterior:
 
     @cached_property
     def inverse_cholesky(self) -> FloatArray:
-        """Inverse Cholesky factors ``L_j^-1`` (lower triangular), shape (n_out, n, n)."""
+        """Inverse of the variance's Cholesky factors (lower triangular), shape (n_out, n, n)."""
         identity = np.eye(self.n_points)
         out = np.stack(
             [
                 scipy.linalg.solve_triangular(factor, identity, lower=True, check_finite=False)
-                for factor in self.cholesky
+                for factor in self.variance_cholesky
             ]
         )
         out.setflags(write=False)
@@ -495,7 +742,7 @@ class GPPosterior:
             cross = self._cross_kernel(query, j)
             mean[:, j] = cross @ self.alpha[j]
             v = scipy.linalg.solve_triangular(
-                self.cholesky[j], cross.T, lower=True, check_finite=False
+                self.variance_cholesky[j], cross.T, lower=True, check_finite=False
             )
             variance[:, j] = hp.signal_variance[j] - np.sum(v * v, axis=0)
         return mean, np.maximum(variance, self.variance_floor)
@@ -599,4 +846,5 @@ class GPPosterior:
             np.vstack((self.targets, y_new)),
             self.hyperparameters,
             variance_floor=self.variance_floor,
+            jitter=self.jitter.after_update(),
         )
