@@ -12,6 +12,7 @@ defaults:
   - safety: default
   - solver: ipopt
   - loop: default
+  - fidelity: corrected                   # S11, S12: corrected (default) or original (docs/fidelity.md)
   - _self_
   - experiment: null
   - override hydra/sweeper: trials        # pre-flight, manifest, resume, progress (S9)

@@ -42,7 +42,7 @@ from typing import Any
 from envs2d.validation import Checker, ConfigError
 
 _REQUIRED_KEYS = ("name", "label", "terms")
-_OPTIONAL_KEYS = ("description",)
+_OPTIONAL_KEYS = ("description", "dataset_goal_stop")
 _TERM_KEYS = ("kind", "weight")
 
 
@@ -105,6 +105,10 @@ class HumanBehaviour:
     label: str
     terms: tuple[CostTerm, ...]
     description: str = ""
+    dataset_goal_stop: bool = True
+    """Under the original initial-dataset rule (ORIGINAL 2.6, ``fidelity.dataset_rule:
+    original``), whether a rollout also ends when the human reaches its goal cell. In the
+    original, H-Indep-R and H-Away-R test for the goal and H-To-R does not. Unused otherwise."""
 
     def weights(self) -> CostWeights:
         """The summed weights per term kind."""
@@ -123,7 +127,8 @@ def load_behaviour(mapping: Mapping[str, Any], source: str) -> HumanBehaviour:
     """Validate a plain mapping and build a :class:`HumanBehaviour` (S1.3, S9).
 
     Expected keys: ``name`` (str), ``label`` (str), ``terms`` (a non-empty list of
-    ``{kind: <TermKind>, weight: <number>}``) and optionally ``description`` (str).
+    ``{kind: <TermKind>, weight: <number>}``) and optionally ``description`` (str) and
+    ``dataset_goal_stop`` (bool, see :attr:`HumanBehaviour.dataset_goal_stop`).
 
     Parameters
     ----------
@@ -149,11 +154,14 @@ def load_behaviour(mapping: Mapping[str, Any], source: str) -> HumanBehaviour:
     name = check.string(top["name"], "name")
     label = check.string(top["label"], "label")
     description = check.string(top["description"], "description") if "description" in top else ""
+    goal_stop = top.get("dataset_goal_stop", True)
+    if not isinstance(goal_stop, bool):
+        raise check.fail("dataset_goal_stop", goal_stop, "expected true or false")
     raw_terms = top["terms"]
     if not isinstance(raw_terms, list | tuple) or not raw_terms:
         raise check.fail("terms", raw_terms, "expected a non-empty list of cost terms")
     terms = tuple(_read_term(check, raw, f"terms[{i}]") for i, raw in enumerate(raw_terms))
-    behaviour = HumanBehaviour(name, label, terms, description)
+    behaviour = HumanBehaviour(name, label, terms, description, goal_stop)
     _check_strictly_convex(check, behaviour)
     return behaviour
 

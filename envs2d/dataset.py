@@ -24,6 +24,11 @@ class DatasetParams:
     """Environment steps per rollout (S2.5: 3 x 15 = 45 pairs)."""
     robot_position: tuple[float, float] = (0.4, 0.0)
     """Where the robot is held still during collection: ``pR0`` (S2.5)."""
+    stop_at_goal: bool = False
+    """ORIGINAL 2.6: end a rollout after the step whose end position lies in the human's goal
+    cell (if the behaviour's ``dataset_goal_stop`` allows it); ``steps_per_rollout`` is then the
+    largest number of steps (the original's 21). False (S2.5): every rollout has
+    ``steps_per_rollout`` steps."""
 
     def __post_init__(self) -> None:
         if not self.starts:
@@ -33,7 +38,8 @@ class DatasetParams:
 
     @property
     def n_pairs(self) -> int:
-        """Number of input-output pairs (45 by default)."""
+        """Largest number of input-output pairs (45 by default; exactly this unless
+        ``stop_at_goal``)."""
         return len(self.starts) * self.steps_per_rollout
 
 
@@ -87,6 +93,7 @@ def initial_dataset(
     robot_at_rest = np.zeros(2)
     inputs: list[FloatArray] = []
     outputs: list[FloatArray] = []
+    stop_at_goal = params.stop_at_goal and behaviour.dataset_goal_stop
     for start in params.starts:
         world.reset(start, (0.0, 0.0), params.robot_position, robot_at_rest)
         for _ in range(params.steps_per_rollout):
@@ -95,4 +102,8 @@ def initial_dataset(
             after = world.state
             inputs.append(np.concatenate([before.human_position, before.robot_position]))
             outputs.append(after.human_position - before.human_position)
+            if stop_at_goal and world.grid.cell_of(after.human_position) == tuple(
+                environment.human_goal_cell
+            ):
+                break  # ORIGINAL 2.6: the rollout ends in the goal cell
     return InitialDataset(np.array(inputs), np.array(outputs))

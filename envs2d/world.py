@@ -93,6 +93,16 @@ class WorldParams:
     """pymunk's contact solver iterations (its default)."""
     max_projection_passes: int = 4
     """Projection passes out of static shapes per call (a corner needs two)."""
+    solid_obstacles: bool = True
+    """S2.4: the obstacle and the four walls are solid static shapes. ``False`` is the original
+    implementation's world (ORIGINAL 2.4, S11 item 1): no static shape at all, the obstacle
+    shapes only the MDP, and the human's state is clipped into the box after every step."""
+    clip_margin: float = 1e-5
+    """ORIGINAL 2.4: with ``solid_obstacles = False``, positions are clipped into the box shrunk
+    by this margin (and the robot, when the caller asks for it, into its own box)."""
+    velocity_clip: float = 100.0 - 1e-5
+    """ORIGINAL 2.4: with ``solid_obstacles = False``, each human velocity component is clipped
+    to +-this after every step (it never binds: the human walks at ~0.1 m/s)."""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.human_radius < self.contact_distance:
@@ -238,7 +248,7 @@ class World:
         space.gravity = (0.0, 0.0)
         space.collision_slop = self.params.collision_slop
         space.iterations = self.params.solver_iterations
-        self._static_shapes = self._make_static_shapes(space)
+        self._static_shapes = self._make_static_shapes(space) if self.params.solid_obstacles else []
         for shape in self._static_shapes:
             shape.filter = pymunk.ShapeFilter(categories=_STATIC_CATEGORY, mask=_HUMAN_CATEGORY)
             shape.elasticity = 0.0
@@ -321,13 +331,26 @@ class World:
     # ----------------------------------------------------------------------------------------
     # one environment step
 
-    def step(self, robot_velocity: npt.ArrayLike) -> StepTrajectory:
+    def step(
+        self,
+        robot_velocity: npt.ArrayLike,
+        robot_acceleration: npt.ArrayLike | None = None,
+        robot_box: tuple[float, float, float] | None = None,
+    ) -> StepTrajectory:
         """Advance the world by one environment step (S2.2 - S2.4).
 
         Parameters
         ----------
         robot_velocity : array_like, shape (2,)
-            The robot's velocity for the whole step (the planner's ``vR + u``, S2.4, S6.2).
+            The robot's velocity for the whole step (the planner's ``vR + u``, S2.4, S6.2), or,
+            with ``robot_acceleration``, its velocity at the start of the step.
+        robot_acceleration : array_like, shape (2,), optional
+            ORIGINAL 2.4: a constant robot acceleration over the step (exact double integrator:
+            the robot ends at ``p + v + a/2`` with velocity ``v + a``). Each sub-step moves the
+            kinematic body with its mid-sub-step velocity, so the recorded positions are exact.
+        robot_box : (low, high, speed), optional
+            ORIGINAL 2.4: after the step, clip the robot's position into ``[low, high]^2`` and
+            each velocity component to ``+-speed``.
 
         Returns
         -------
@@ -348,12 +371,16 @@ class World:
             p.qp,
         )
         self._robot.velocity = _vec(robot_velocity)
+        start_velocity = np.asarray(robot_velocity, dtype=float)
+        acceleration = None if robot_acceleration is None else np.asarray(robot_acceleration, float)
         n = p.substeps_per_step
         noise = self._rng.normal(0.0, p.noise_sigma * math.sqrt(p.substep), size=(n, 2))
         states = np.empty((4, n + 1, 2))
         contact = np.zeros(n + 1, dtype=bool)
         self._record(states, 0)
         for i in range(n):
+            if acceleration is not None:  # mid-sub-step velocity: exact quadratic path
+                self._robot.velocity = _vec(start_velocity + acceleration * (i + 0.5) * p.substep)
             before_noise = self._human.position
             self._human.position = before_noise + _vec(noise[i])
             self._stop_at_static_crossing(before_noise, stop_velocity=False)
@@ -365,7 +392,14 @@ class World:
             self._stop_at_static_crossing(before_step, stop_velocity=True)
             self._project_out_of_static_shapes()
             contact[i + 1] = self._contact
+            if acceleration is not None:
+                self._robot.velocity = _vec(start_velocity + acceleration * (i + 1) * p.substep)
             self._record(states, i + 1)
+        if not p.solid_obstacles:
+            self._clip_human()
+        if robot_box is not None:
+            self._clip_robot(*robot_box)
+        self._record(states, n)
         return StepTrajectory(
             time=p.substep * np.arange(n + 1, dtype=float),
             human_position=states[0],
@@ -376,6 +410,18 @@ class World:
             human_plan=plan,
             reference=reference,
         )
+
+    def _clip_human(self) -> None:
+        """ORIGINAL 2.4: clip the human's state into the box (the world without static shapes)."""
+        low, high = self.grid.box
+        margin, speed = self.params.clip_margin, self.params.velocity_clip
+        self._human.position = _vec(np.clip(self._human.position, low + margin, high - margin))
+        self._human.velocity = _vec(np.clip(self._human.velocity, -speed, speed))
+
+    def _clip_robot(self, low: float, high: float, speed: float) -> None:
+        """ORIGINAL 2.4: clip the robot's state into its box after the step."""
+        self._robot.position = _vec(np.clip(self._robot.position, low, high))
+        self._robot.velocity = _vec(np.clip(self._robot.velocity, -speed, speed))
 
     def _record(self, states: FloatArray, index: int) -> None:
         states[0, index] = tuple(self._human.position)

@@ -27,6 +27,7 @@ from envs2d.grid import Grid
 from envs2d.validation import Checker, ConfigError
 from envs2d.world import WorldParams
 from pipeline.ellipsoids import ReachabilityParams
+from pipeline.fidelity import FidelityParams
 from pipeline.planner import PlannerSpec, RobotParams, SolverOptions
 from pipeline.safety import SafetyParams
 from records import TrialKey
@@ -43,6 +44,7 @@ GROUPS = (
     "safety",
     "solver",
     "loop",
+    "fidelity",
 )
 
 PLANNER_KINDS = ("ca", "casi")
@@ -172,6 +174,8 @@ class TrialSettings:
     results_dir: Path
     config: dict[str, Any]
     """The resolved config as plain data (written into the record)."""
+    fidelity: FidelityParams = dataclasses.field(default_factory=FidelityParams)
+    """The fidelity switches (S11, S12); those of the trial loop are read from here."""
 
     @property
     def judge(self) -> SafetyParams:
@@ -406,6 +410,14 @@ def build_settings(
     gp = read_dataclass(GPParams, config["gp"], src["gp"], "gp")
     loop = read_dataclass(LoopParams, config["loop"], src["loop"], "loop")
     solver = read_dataclass(SolverOptions, config["solver"], src["solver"], "solver")
+    fidelity = read_dataclass(FidelityParams, config["fidelity"], src["fidelity"], "fidelity")
+    for group, keys in _SET_BY_FIDELITY.items():
+        for name, switch in keys.items():
+            if name in config[group]:
+                raise SettingsError(
+                    src[group], f"{group}.{name}", config[group][name], f"is set by {switch}"
+                )
+    world, reachability, solver = _apply_fidelity(fidelity, world, reachability, solver)
 
     if (
         planner_config.safety == "casi"
@@ -434,13 +446,16 @@ def build_settings(
     seed = config.get("seed")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise SettingsError(top, "seed", seed, "expected a non-negative integer")
-    if gp.max_points < len(loop.dataset_starts) * loop.dataset_steps + loop.max_steps:
+    rollout_steps = (
+        fidelity.dataset_max_steps if fidelity.is_original("dataset_rule") else loop.dataset_steps
+    )
+    if gp.max_points < len(loop.dataset_starts) * rollout_steps + loop.max_steps:
         raise SettingsError(
             src["gp"],
             "gp.max_points",
             gp.max_points,
             "must hold the initial dataset plus one pair per step "
-            f"({len(loop.dataset_starts)} x {loop.dataset_steps} + {loop.max_steps})",
+            f"({len(loop.dataset_starts)} x {rollout_steps} + {loop.max_steps})",
         )
 
     spec = PlannerSpec(
@@ -456,16 +471,26 @@ def build_settings(
             human_mass=safety.human_mass,
             theta1=safety.theta1,
             theta2=safety.theta2,
+            **(
+                {
+                    "ca_shape_jitter": fidelity.original_ca_shape_jitter,
+                    "ca_margin": fidelity.original_ca_margin,
+                }
+                if fidelity.is_original("ca_constraint")
+                else {}
+            ),
         ),
         robot=robot,
         reachability=reachability,
         solver=solver,
         gp_max_points=gp.max_points,
+        surrogate_form=fidelity.surrogate,
     )
     dataset = DatasetParams(
         starts=loop.dataset_starts,
-        steps_per_rollout=loop.dataset_steps,
+        steps_per_rollout=rollout_steps,
         robot_position=robot.start,
+        stop_at_goal=fidelity.is_original("dataset_rule"),
     )
     key = TrialKey(
         env=environment.name,
@@ -488,4 +513,31 @@ def build_settings(
         safety=safety,
         results_dir=Path(str(config.get("results_dir", "results"))),
         config=dict(config),
+        fidelity=fidelity,
     )
+
+
+#: Keys of other config blocks that a fidelity switch sets (a value there would be overwritten).
+_SET_BY_FIDELITY: dict[str, dict[str, str]] = {
+    "world": {"solid_obstacles": "fidelity.solid_obstacles"},
+    "reachability": {
+        "radius": "fidelity.radius",
+        "power_iterations": "fidelity.power_iterations",
+    },
+}
+
+
+def _apply_fidelity(
+    fidelity: FidelityParams,
+    world: WorldParams,
+    reachability: ReachabilityParams,
+    solver: SolverOptions,
+) -> tuple[WorldParams, ReachabilityParams, SolverOptions]:
+    """Route the switches that live in the world, the reachability and the solver (S12)."""
+    world = dataclasses.replace(world, solid_obstacles=fidelity.solid_obstacles)
+    reachability = dataclasses.replace(
+        reachability, radius=fidelity.radius, power_iterations=fidelity.power_iterations
+    )
+    if fidelity.is_original("ipopt_options"):
+        solver = dataclasses.replace(solver, ipopt={**solver.ipopt, **fidelity.original_ipopt})
+    return world, reachability, solver

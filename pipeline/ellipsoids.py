@@ -39,6 +39,9 @@ ArrayLike = Any
 #: Dimension of the human's position and velocity (2-D benchmark, S1).
 DIM = 2
 
+#: How the squared radius of the remainder term may be computed (ReachabilityParams.radius).
+RADIUS_METHODS = ("exact", "power_iteration")
+
 #: Guard added to both traces in the Minkowski weight ``p = sqrt(tr Q1 / tr Q2)`` (units m^2 for
 #: position ellipsoids). Any ``p > 0`` gives a valid outer approximation, so the guard costs only
 #: tightness: with traces of order 1e-4 or more (a 1 cm ellipsoid) the enlargement of the summed
@@ -78,6 +81,12 @@ class ReachabilityParams:
         Duration of one planning step in s (S4, ``dt = 1``; also the environment step, S2.4).
     horizon : int
         Prediction horizon ``T``: ellipsoids ``E^1 .. E^T`` (S4, T = 4).
+    radius : {"exact", "power_iteration"}
+        How ``r^2`` of the remainder is computed: :func:`squared_radius` (S4, S11.5) or the
+        original's :func:`squared_radius_power_iteration` (ORIGINAL 4.1; set through
+        ``fidelity.radius``).
+    power_iterations : int
+        Iterations of the original's power method (8).
     """
 
     beta: float = 2.0
@@ -85,8 +94,14 @@ class ReachabilityParams:
     l_sigma: tuple[float, float] = (0.05, 0.05)
     dt: float = 1.0
     horizon: int = 4
+    radius: str = "exact"
+    power_iterations: int = 8
 
     def __post_init__(self) -> None:
+        if self.radius not in RADIUS_METHODS:
+            raise ValueError(f"radius must be one of {RADIUS_METHODS}, got {self.radius!r}")
+        if self.power_iterations < 1:
+            raise ValueError(f"power_iterations must be >= 1, got {self.power_iterations}")
         if self.beta < 0.0:
             raise ValueError(f"beta must be >= 0, got {self.beta}")
         for name in ("l_mu", "l_sigma"):
@@ -289,6 +304,41 @@ def squared_radius(shape: ArrayLike) -> Expr:
     return (q[0, 0] + q[1, 1] + ca.sqrt(discriminant)) / 2
 
 
+def squared_radius_power_iteration(shape: ArrayLike, n_iterations: int) -> Expr:
+    """The original's ``r^2``: the power method on ``Q`` from ``e1`` (ORIGINAL 4.1, 11.1 item 4).
+
+    ``x = e1``, ``y = Q x``; ``n_iterations`` times ``x = y / ||y||``, ``y = Q x``; return
+    ``y^T x``. For a diagonal ``Q`` the iterate never leaves ``e1`` and the result is ``Q_11``,
+    whatever ``Q_22`` is, so ``r`` can be the smaller semi-axis (an under-approximation).
+
+    Parameters
+    ----------
+    shape : array_like
+        ``(2, 2)`` shape matrix ``Q``.
+    n_iterations : int
+        Iterations (the original's 8).
+
+    Returns
+    -------
+    Expr
+        Scalar estimate of ``lambda_max(Q)``.
+    """
+    q = as_casadi(shape)
+    x = ca.DM([1.0, 0.0])
+    y = q @ x
+    for _ in range(n_iterations):
+        x = y / ca.norm_2(y)
+        y = q @ x
+    return ca.dot(y, x)
+
+
+def remainder_squared_radius(shape: ArrayLike, params: ReachabilityParams) -> Expr:
+    """``r^2`` of the remainder term by the method ``params.radius`` (S4; ORIGINAL 4.1)."""
+    if params.radius == "power_iteration":
+        return squared_radius_power_iteration(shape, params.power_iterations)
+    return squared_radius(shape)
+
+
 def quadratic_form_inverse(shape: ArrayLike, offset: ArrayLike) -> Expr:
     """``d^T Q^-1 d`` for a symmetric positive-definite 2x2 ``Q``, with the closed-form inverse.
 
@@ -479,7 +529,7 @@ def propagate(
     mu = as_column(mean)
     a = as_casadi(jacobian)
     dt = params.dt
-    remainder = remainder_ellipsoid(squared_radius(e.shape), std, params)
+    remainder = remainder_ellipsoid(remainder_squared_radius(e.shape, params), std, params)
 
     growth = ca.DM.eye(DIM) + a
     position_linear = EllipsoidExpr(e.centre + mu, growth @ e.shape @ growth.T)

@@ -34,9 +34,9 @@ __all__ = [
     "GPHyperparameters",
     "GPPosterior",
     "PosteriorJitter",
+    "fit_hyperparameters",
     "fit_hyperparameters_gpy",
     "gpy_negative_log_likelihood",
-    "fit_hyperparameters",
     "log_marginal_likelihood",
     "negative_log_marginal_likelihood",
     "squared_exponential",
@@ -417,7 +417,7 @@ GPY_JITCHOL_TRIES = 5
 def _logexp(x: FloatArray) -> FloatArray:
     """GPy's Logexp transform, optimiser space -> positive parameters."""
     clipped = np.clip(x, -_LOG_FLOAT_MAX, LOGEXP_LINEAR_ABOVE)
-    return np.where(x > LOGEXP_LINEAR_ABOVE, x, np.log1p(np.exp(clipped)))
+    return np.asarray(np.where(x > LOGEXP_LINEAR_ABOVE, x, np.log1p(np.exp(clipped))), np.float64)
 
 
 def _logexp_inverse(theta: FloatArray) -> FloatArray:
@@ -441,7 +441,9 @@ def _gpy_cholesky(matrix: FloatArray) -> FloatArray:
     jitter = float(diagonal.mean()) * GPY_JITCHOL_START
     for _ in range(GPY_JITCHOL_TRIES):
         try:
-            return np.linalg.cholesky(matrix + jitter * np.eye(matrix.shape[0]))
+            return np.asarray(
+                np.linalg.cholesky(matrix + jitter * np.eye(matrix.shape[0])), np.float64
+            )
         except np.linalg.LinAlgError:
             jitter *= 10.0
     raise np.linalg.LinAlgError("not positive definite, even with jitter")
@@ -516,6 +518,30 @@ def gpy_negative_log_likelihood(
     return -log_likelihood, gradient, parameter_gradient
 
 
+def _fit_output_gpy(
+    inputs: FloatArray, target: FloatArray, start: FloatArray, max_iterations: int
+) -> FloatArray:
+    """One output's GPy fit (:func:`fit_hyperparameters_gpy`); returns ``theta`` at the optimum."""
+    last_parameter_gradient = np.zeros_like(start)
+
+    def objective(x: FloatArray) -> tuple[float, FloatArray]:
+        nonlocal last_parameter_gradient
+        try:
+            with np.errstate(over="ignore", invalid="ignore"):
+                value, gradient, parameter_gradient = gpy_negative_log_likelihood(x, inputs, target)
+        except np.linalg.LinAlgError:
+            # paramz: a failed evaluation is inf with the last gradient, clipped.
+            stale = -last_parameter_gradient * _logexp_gradient_factor(_logexp(x))
+            return math.inf, np.clip(stale, -1e10, 1e10)
+        last_parameter_gradient = parameter_gradient
+        return value, gradient
+
+    optimum, _, _ = scipy.optimize.fmin_l_bfgs_b(
+        objective, start, maxfun=max_iterations, maxiter=max_iterations
+    )
+    return np.asarray(_logexp(optimum), dtype=np.float64)
+
+
 def fit_hyperparameters_gpy(
     inputs: ArrayLike,
     targets: ArrayLike,
@@ -560,30 +586,16 @@ def fit_hyperparameters_gpy(
     n_in, n_out = z.shape[1], y.shape[1]
     start = _logexp_inverse(
         np.concatenate(
-            ([initial_signal_variance], np.full(n_in, initial_lengthscale), [initial_noise_variance])
+            (
+                [initial_signal_variance],
+                np.full(n_in, initial_lengthscale),
+                [initial_noise_variance],
+            )
         )
     )
-    parameters = np.empty((n_out, n_in + 2))
-    for j in range(n_out):
-        target = y[:, j]
-        last = {"parameter_gradient": np.zeros(n_in + 2)}
-
-        def objective(x: FloatArray, target: FloatArray = target) -> tuple[float, FloatArray]:
-            try:
-                with np.errstate(over="ignore", invalid="ignore"):
-                    value, gradient, parameter_gradient = gpy_negative_log_likelihood(
-                        x, z, target
-                    )
-            except np.linalg.LinAlgError:
-                stale = -last["parameter_gradient"] * _logexp_gradient_factor(_logexp(x))
-                return math.inf, np.clip(stale, -1e10, 1e10)
-            last["parameter_gradient"] = parameter_gradient
-            return value, gradient
-
-        optimum, _, _ = scipy.optimize.fmin_l_bfgs_b(
-            objective, start, maxfun=max_iterations, maxiter=max_iterations
-        )
-        parameters[j] = _logexp(optimum)
+    parameters = np.stack(
+        [_fit_output_gpy(z, y[:, j], start, max_iterations) for j in range(n_out)]
+    )
     return GPHyperparameters(
         signal_variance=parameters[:, 0],
         lengthscales=parameters[:, 1 : 1 + n_in],

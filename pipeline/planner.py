@@ -59,6 +59,8 @@ from pipeline.gp_casadi import CasadiGP
 from pipeline.safety import SafetyParams, ca_constraint, si_constraints, surrogate_constraints
 
 SafetyKind = Literal["ca", "casi"]
+#: Forms of the CASI surrogate given to IPOPT (PlannerSpec.surrogate_form).
+SURROGATE_FORMS = ("rescaled", "original")
 PlanStatus = Literal["feasible", "shifted", "stop"]
 
 #: Dimension of positions, velocities and controls (2-D benchmark).
@@ -162,6 +164,11 @@ class PlannerSpec:
     solver : SolverOptions
     gp_max_points : int
         Size of the GP's padded parameter buffers (S3).
+    surrogate_form : {"rescaled", "original"}
+        The form in which the CASI surrogate reaches IPOPT: the equivalent, rescaled
+        :func:`surrogate_nlp_rows` (default) or the SPEC's own ``C_SI - max(theta1 C_CA,
+        theta2 C_CA)``, as the original passes it (ORIGINAL 6.4; ``fidelity.surrogate``).
+        Feasibility is judged on the SPEC's form either way.
     """
 
     safety: SafetyKind
@@ -170,10 +177,15 @@ class PlannerSpec:
     reachability: ReachabilityParams = field(default_factory=ReachabilityParams)
     solver: SolverOptions = field(default_factory=SolverOptions)
     gp_max_points: int = 100
+    surrogate_form: str = "rescaled"
 
     def __post_init__(self) -> None:
         if self.safety not in ("ca", "casi"):
             raise ValueError(f"safety must be 'ca' or 'casi', got {self.safety!r}")
+        if self.surrogate_form not in SURROGATE_FORMS:
+            raise ValueError(
+                f"surrogate_form must be one of {SURROGATE_FORMS}, got {self.surrogate_form!r}"
+            )
         if self.robot.horizon != self.reachability.horizon:
             raise ValueError(
                 f"robot.horizon ({self.robot.horizon}) must equal the prediction horizon "
@@ -492,12 +504,12 @@ class Planner:
             zip(positions, velocities, position_ellipsoids, velocity_ellipsoids, strict=True),
             start=1,
         ):
-            c_ca = ca_constraint(p, e_p)
+            c_ca = ca_constraint(p, e_p, safety.ca_shape_jitter)
             if spec.safety == "ca":
-                out.append(_Constraint(f"ca[t={t}]", c_ca, 0.0, np.inf))
+                out.append(_Constraint(f"ca[t={t}]", c_ca, safety.ca_margin, np.inf))
                 continue
             si = si_constraints(v, e_v, safety.rho)
-            if nlp_form:
+            if nlp_form and spec.surrogate_form == "rescaled":
                 rows = surrogate_nlp_rows(si, c_ca, safety.theta1, safety.theta2)
             else:
                 rows = surrogate_constraints(si, c_ca, safety.theta1, safety.theta2)
@@ -655,11 +667,16 @@ class RecedingHorizon:
     ----------
     horizon : int
         ``T`` (S4, S6.1).
+    execute_infeasible : bool
+        ORIGINAL 6.6, 11.1 item 1 (``fidelity.infeasible_fallback: infeasible_control``): when
+        no stored control is left, execute the first control of the infeasible solution instead
+        of the safety stop. The stored plan is still the safety stop, as in the original.
     """
 
-    def __init__(self, horizon: int) -> None:
+    def __init__(self, horizon: int, execute_infeasible: bool = False) -> None:
         if horizon < 1:
             raise ValueError(f"horizon must be >= 1, got {horizon}")
+        self.execute_infeasible = execute_infeasible
         self._plan = np.zeros((horizon, DIM))
         # How many entries of the stored plan still come from a feasible solution.
         self._remaining = 0
@@ -680,7 +697,8 @@ class RecedingHorizon:
         Returns
         -------
         executed_control : numpy.ndarray, shape (2,)
-            The first control of the stored plan.
+            The first control of the stored plan (with ``execute_infeasible`` and status
+            ``"stop"``: the infeasible solution's first control).
         plan_status : {"feasible", "shifted", "stop"}
             ``"feasible"``: the new plan was stored; ``"shifted"``: the control is a remaining
             entry of an earlier feasible plan; ``"stop"``: the stored plan is all safety stop.
@@ -695,4 +713,6 @@ class RecedingHorizon:
             self._plan = np.vstack([self._plan[1:], np.zeros((1, DIM))])
             self._remaining = max(self._remaining - 1, 0)
             status = "shifted" if self._remaining > 0 else "stop"
+            if status == "stop" and self.execute_infeasible:
+                return np.array(result.control[0], dtype=float), status
         return self._plan[0].copy(), status

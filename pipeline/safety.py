@@ -61,6 +61,10 @@ class SafetyParams:
         Surrogate slope for ``C_CA < 0`` (S5, paper Eq. 4: 0.01).
     theta2 : float
         Surrogate slope for ``C_CA >= 0`` (S5, paper Eq. 4: 1000).
+    ca_shape_jitter : float
+        Added to every entry of ``Q_p`` in ``C_CA`` (0; the original's 1e-9, ORIGINAL 6.4).
+    ca_margin : float
+        The CA planner requires ``C_CA >= ca_margin`` (0; the original's ``d >= 1 + 1e-6``).
     """
 
     omega_max: float
@@ -69,8 +73,12 @@ class SafetyParams:
     human_mass: float = HUMAN_MASS
     theta1: float = THETA1
     theta2: float = THETA2
+    ca_shape_jitter: float = 0.0
+    ca_margin: float = 0.0
 
     def __post_init__(self) -> None:
+        if self.ca_shape_jitter < 0.0 or self.ca_margin < 0.0:
+            raise ValueError("ca_shape_jitter and ca_margin must be >= 0")
         if self.omega_max < 0.0:
             raise ValueError(f"omega_max must be >= 0, got {self.omega_max}")
         if self.robot_mass <= 0.0 or self.human_mass <= 0.0:
@@ -142,11 +150,25 @@ def safe_relative_speed(
     return omega_max / impact_factor(restitution, robot_mass, human_mass)
 
 
-def ca_constraint(robot_position: ArrayLike, position_ellipsoid: Ellipsoid | EllipsoidExpr) -> Expr:
+def ca_constraint(
+    robot_position: ArrayLike,
+    position_ellipsoid: Ellipsoid | EllipsoidExpr,
+    shape_jitter: float = 0.0,
+) -> Expr:
     """``C_CA = (pR - c_p)^T Q_p^-1 (pR - c_p) - 1`` (S5, paper Sec. V-A); > 0 means outside.
 
     Uses the closed-form 2x2 inverse (:func:`pipeline.ellipsoids.quadratic_form_inverse`), so
     ``Q_p`` must be positive definite (the S4 shapes are, by construction).
+
+    Parameters
+    ----------
+    robot_position : array_like
+        ``pR``.
+    position_ellipsoid : Ellipsoid or EllipsoidExpr
+        ``E_p = E(c_p, Q_p)``.
+    shape_jitter : float
+        Added to *every* entry of ``Q_p`` (off-diagonal ones included) before inverting: 0 (S5),
+        or the original's 1e-9 (ORIGINAL 6.4, 11.1 item 5).
 
     Returns
     -------
@@ -154,7 +176,8 @@ def ca_constraint(robot_position: ArrayLike, position_ellipsoid: Ellipsoid | Ell
         Scalar ``C_CA``.
     """
     e = as_ellipsoid(position_ellipsoid)
-    return quadratic_form_inverse(e.shape, as_column(robot_position) - e.centre) - 1
+    shape = e.shape + shape_jitter if shape_jitter else e.shape
+    return quadratic_form_inverse(shape, as_column(robot_position) - e.centre) - 1
 
 
 #: Rows ``L_i`` of ``L = [-I; I]`` (paper Eq. 11), i = 1..4 in this order.

@@ -25,8 +25,15 @@ from envs2d.world import World
 from pipeline import record as rec
 from pipeline.config import TrialSettings
 from pipeline.ellipsoids import Ellipsoid, contains
-from pipeline.gp import GPPosterior, fit_hyperparameters
-from pipeline.metrics import judge_step
+from pipeline.fidelity import original_robot_step
+from pipeline.gp import (
+    GPY_INFERENCE_JITTER,
+    GPPosterior,
+    PosteriorJitter,
+    fit_hyperparameters,
+    fit_hyperparameters_gpy,
+)
+from pipeline.metrics import CollisionEvent, judge_step, judge_step_original
 from pipeline.planner import Planner, PlannerSpec, RecedingHorizon, rollout
 from pipeline.provenance import utc_now
 from pipeline.seeds import trial_generators, trial_seed
@@ -121,7 +128,9 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
         policy,
     )
     gp_settings = settings.gp
-    hyperparameters = fit_hyperparameters(
+    fidelity = settings.fidelity
+    fit = fit_hyperparameters_gpy if fidelity.is_original("gp_fit") else fit_hyperparameters
+    hyperparameters = fit(
         data.inputs,
         data.outputs,
         initial_signal_variance=gp_settings.initial_signal_variance,
@@ -129,13 +138,20 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
         initial_noise_variance=gp_settings.initial_noise_variance,
         noise_jitter=gp_settings.noise_jitter,
     )
-    posterior = GPPosterior(data.inputs, data.outputs, hyperparameters)
+    jitter = (
+        PosteriorJitter(GPY_INFERENCE_JITTER, GPY_INFERENCE_JITTER, gp_settings.noise_jitter)
+        if fidelity.is_original("gp_jitter")
+        else PosteriorJitter()
+    )
+    posterior = GPPosterior(data.inputs, data.outputs, hyperparameters, jitter=jitter)
 
     robot = settings.planner.robot
     goal = np.asarray(robot.goal, dtype=float)
     world = World(settings.environment, settings.behaviour, generators.world, world_params, policy)
     world.reset(settings.environment.human_start, (0.0, 0.0), robot.start, (0.0, 0.0))
-    receding = RecedingHorizon(robot.horizon)
+    receding = RecedingHorizon(
+        robot.horizon, execute_infeasible=fidelity.is_original("infeasible_fallback")
+    )
     judge = settings.judge
     dt = robot.dt
 
@@ -169,22 +185,41 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
         stored = receding.plan
         plan_positions, plan_velocities = rollout(p_r, v_r, list(stored), dt)
 
-        # S7.2c: the robot moves exactly as the planner's model predicts (S2.4, S6.2).
-        trajectory = world.step(v_r + control)
+        # S7.2c: the robot moves exactly as the planner's model predicts (S2.4, S6.2), or, under
+        # fidelity.robot_execution=original, as the original's simulator moves it (ORIGINAL 2.4).
+        if fidelity.is_original("robot_execution"):
+            acceleration, robot_box = original_robot_step(
+                control, robot.position_bounds, robot.velocity_bound, world_params.clip_margin
+            )
+            trajectory = world.step(v_r, robot_acceleration=acceleration, robot_box=robot_box)
+        else:
+            trajectory = world.step(v_r + control)
         for k in TRAJECTORY_KEYS:
             arrays[k].append(getattr(trajectory, k))
         time_axis = trajectory.time
 
         # S7.2d: judge the transition (S8) and check the one-step prediction.
-        event = judge_step(
-            trajectory.time,
-            trajectory.human_position,
-            trajectory.human_velocity,
-            trajectory.robot_position,
-            trajectory.robot_velocity,
-            settings.safety.collision_distance,
-            judge,
-        )
+        event: CollisionEvent | None
+        if fidelity.is_original("collision_judging"):
+            event = judge_step_original(
+                trajectory.human_position,
+                trajectory.human_velocity,
+                trajectory.robot_position,
+                trajectory.robot_velocity,
+                float(trajectory.time[-1]),
+                settings.safety.collision_distance,
+                judge,
+            )
+        else:
+            event = judge_step(
+                trajectory.time,
+                trajectory.human_position,
+                trajectory.human_velocity,
+                trajectory.robot_position,
+                trajectory.robot_velocity,
+                settings.safety.collision_distance,
+                judge,
+            )
         p_h_next = trajectory.human_position[-1]
         displacement = p_h_next - p_h
         steps.append(

@@ -1,0 +1,171 @@
+"""Fidelity switches: where this reproduction differs from the authors' implementation (S11, S12).
+
+One trial runs under a *fidelity profile*, the ``fidelity`` config block (``conf/fidelity/``).
+``corrected`` (the default) is the method as this project implements it; ``original`` sets every
+switch to what the authors' code does (docs/fidelity.md describes each one with the place in the
+original it comes from). Every switch is one named key, usable alone on the command line
+(``fidelity.robot_execution=original``), so that the ablation can flip one at a time.
+
+This module holds only the switches' schema and the small pieces of logic that belong to no
+other module (the original's robot execution). Each switch is applied where its mechanism lives:
+the world (:mod:`envs2d.world`), the dataset (:mod:`envs2d.dataset`), the GP (:mod:`pipeline.gp`),
+the reachability (:mod:`pipeline.ellipsoids`), the safety constraints (:mod:`pipeline.safety`),
+the planner and its fallback (:mod:`pipeline.planner`), the judging of collisions
+(:mod:`pipeline.metrics`); :func:`pipeline.config.build_settings` routes them.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+#: The allowed values of each two-way switch: (corrected, original).
+CHOICES: dict[str, tuple[str, str]] = {
+    "dataset_rule": ("fixed", "original"),
+    "robot_execution": ("planned", "original"),
+    "infeasible_fallback": ("stop", "infeasible_control"),
+    "radius": ("exact", "power_iteration"),
+    "gp_fit": ("ours", "gpy"),
+    "gp_jitter": ("single", "original"),
+    "surrogate": ("rescaled", "original"),
+    "ca_constraint": ("exact", "original"),
+    "ipopt_options": ("spec", "original"),
+    "collision_judging": ("substeps", "original"),
+}
+
+#: The boolean switches and their corrected value.
+BOOLEAN_SWITCHES: dict[str, bool] = {"solid_obstacles": True}
+
+
+@dataclass(frozen=True)
+class FidelityParams:
+    """The fidelity switches of one trial (S11, S12; docs/fidelity.md).
+
+    Each field's first value is the ``corrected`` profile's, the second the ``original``'s.
+    """
+
+    name: str = "corrected"
+    """Profile label (``corrected``, ``original``, or anything a user calls a mixture)."""
+    solid_obstacles: bool = True
+    """S11.1, ORIGINAL 2.4: the obstacle and walls are solid in the pymunk world (True), or the
+    human passes through them and is clipped into the box after every step (False)."""
+    dataset_rule: str = "fixed"
+    """S11.2, ORIGINAL 2.6: ``fixed`` = 3 rollouts x ``loop.dataset_steps``; ``original`` = each
+    rollout ends in the goal cell (behaviours whose ``dataset_goal_stop`` is true) or after
+    ``dataset_max_steps`` steps."""
+    dataset_max_steps: int = 21
+    """ORIGINAL 2.6: the original's longest rollout (its counter is tested with ``> 20`` after
+    appending). Used only by ``dataset_rule: original``."""
+    robot_execution: str = "planned"
+    """S11.3, ORIGINAL 2.4: ``planned`` = the robot moves at ``vR + u`` for the step, as the
+    planner predicts; ``original`` = ``u`` cast to float32 and applied as a constant
+    acceleration (``pR + vR + u/2``), then position and velocity clipped into the robot's box
+    shrunk by ``world.clip_margin``."""
+    infeasible_fallback: str = "stop"
+    """S11.4, ORIGINAL 6.6: when no stored plan is left (first step, or four failures in a
+    row), ``stop`` executes the safety stop ``u = 0``; ``infeasible_control`` executes the first
+    control of the infeasible solution, as the original's run script does."""
+    radius: str = "exact"
+    """S11.5, ORIGINAL 4.1: ``r^2`` of the remainder term is ``exact`` ``lambda_max(Q)``, or
+    ``power_iteration``: the Rayleigh quotient after ``power_iterations`` iterations from e1
+    (``Q_11`` for a diagonal ``Q``)."""
+    power_iterations: int = 8
+    """ORIGINAL 4.1: iterations of the power method."""
+    gp_fit: str = "ours"
+    """ORIGINAL 3: ``ours`` = L-BFGS-B on log-parameters with analytic gradients (S3);
+    ``gpy`` = GPy's procedure (Logexp transform, GPy's objective with its 1e-8 jitter,
+    L-BFGS-B as paramz calls it, max 1000 iterations)."""
+    gp_jitter: str = "single"
+    """ORIGINAL 3, 11.1 item 5: ``single`` = mean and variance share ``K + sn^2 I``;
+    ``original`` = the mean's factor carries GPy's extra 1e-8, the variance's 1e-8 after the fit
+    and 1e-5 after every update."""
+    surrogate: str = "rescaled"
+    """ORIGINAL 6.4: the CASI surrogate reaches IPOPT ``rescaled`` (an equivalent form of the
+    scale of ``C_CA``, pipeline.planner) or in the ``original`` form ``C_SI - max(theta1 C_CA,
+    theta2 C_CA) <= 0``. Feasibility is judged on the original form either way."""
+    ca_constraint: str = "exact"
+    """ORIGINAL 6.4, 11.1 item 5: ``C_CA`` from the exact ``Q^-1`` (``exact``), or with 1e-9 added
+    to every entry of ``Q`` and the CA bound ``C_CA >= 1e-6`` (``original``)."""
+    ipopt_options: str = "spec"
+    """ORIGINAL 6.5: ``spec`` = the IPOPT options of conf/solver; ``original`` adds the
+    original's ``required_infeasibility_reduction: 0.85`` (and its explicit defaults
+    ``expect_infeasible_problem: no``, ``start_with_resto: no``)."""
+    collision_judging: str = "substeps"
+    """S11.6, ORIGINAL 8.1: ``substeps`` = collisions and impacts judged on the simulated
+    sub-steps, unsafe only at the colliding instants; ``original`` = both agents' paths are the
+    cubic Hermite splines through the step's end states, sampled at 101 instants; a collision
+    transition is unsafe if the impact potential exceeds Omega_max at *any* instant of the
+    second."""
+    original_ca_shape_jitter: float = 1e-9
+    """ORIGINAL 6.4: what ``ca_constraint: original`` adds to every entry of ``Q_p``."""
+    original_ca_margin: float = 1e-6
+    """ORIGINAL 6.4: the CA bound of ``ca_constraint: original``, ``C_CA >= 1e-6``."""
+    original_ipopt: dict[str, Any] = field(
+        default_factory=lambda: {
+            "required_infeasibility_reduction": 0.85,
+            "expect_infeasible_problem": "no",
+            "start_with_resto": "no",
+        }
+    )
+    """ORIGINAL 6.5: the options ``ipopt_options: original`` adds."""
+
+    def __post_init__(self) -> None:
+        for key, allowed in CHOICES.items():
+            value = getattr(self, key)
+            if value not in allowed:
+                raise ValueError(f"{key} must be one of {', '.join(allowed)}, got {value!r}")
+        if self.dataset_max_steps < 1:
+            raise ValueError(f"dataset_max_steps must be >= 1, got {self.dataset_max_steps}")
+        if self.power_iterations < 1:
+            raise ValueError(f"power_iterations must be >= 1, got {self.power_iterations}")
+
+    def is_original(self, key: str) -> bool:
+        """Whether switch ``key`` is set to the original's behaviour."""
+        if key in BOOLEAN_SWITCHES:
+            return bool(getattr(self, key)) != BOOLEAN_SWITCHES[key]
+        return bool(getattr(self, key) == CHOICES[key][1])
+
+    def differences(self) -> tuple[str, ...]:
+        """The switches set to the original's behaviour, in declaration order."""
+        keys = [*BOOLEAN_SWITCHES, *CHOICES]
+        order = [f.name for f in dataclasses.fields(self)]
+        return tuple(k for k in sorted(keys, key=order.index) if self.is_original(k))
+
+
+#: Every switch, for the ablation: name -> the command-line override that flips it.
+def flip_overrides() -> dict[str, str]:
+    """``{switch: "fidelity.<switch>=<original value>"}`` for every switch."""
+    out = {k: f"fidelity.{k}={str(not v).lower()}" for k, v in BOOLEAN_SWITCHES.items()}
+    out.update({k: f"fidelity.{k}={v[1]}" for k, v in CHOICES.items()})
+    return out
+
+
+def original_robot_step(
+    control: np.ndarray, position_bounds: tuple[float, float], velocity_bound: float, margin: float
+) -> tuple[np.ndarray, tuple[float, float, float]]:
+    """The original's robot execution (ORIGINAL 2.4): float32 control and the clipping box.
+
+    Parameters
+    ----------
+    control : ndarray, shape (2,)
+        The control to execute.
+    position_bounds : (float, float)
+        The robot's position box per axis (S6.1).
+    velocity_bound : float
+        The robot's velocity bound per axis (S6.1).
+    margin : float
+        The original's clipping margin (1e-5).
+
+    Returns
+    -------
+    acceleration : ndarray, shape (2,)
+        The control as the simulator applies it (rounded to float32, as a float64 array).
+    robot_box : (low, high, speed)
+        The clipping box for :meth:`envs2d.world.World.step`.
+    """
+    acceleration = np.asarray(control, dtype=np.float32).astype(np.float64)
+    low, high = position_bounds
+    return acceleration, (low + margin, high - margin, velocity_bound - margin)
