@@ -34,6 +34,11 @@ class ConfigError(ValueError):
         self.reason = reason
         super().__init__(f"{source}: {key}: {reason} (got {value!r})")
 
+    def __reduce__(self) -> tuple[type[ConfigError], tuple[str, str, object, str]]:
+        # Picklable with its four arguments, so an error raised in a worker process reaches
+        # the sweep intact (the default would call __init__ with the message alone).
+        return (type(self), (self.source, self.key, self.value, self.reason))
+
 
 class Checker:
     """Reads typed values out of a config mapping, raising ``error_type`` with context.

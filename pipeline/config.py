@@ -523,6 +523,7 @@ _SET_BY_FIDELITY: dict[str, dict[str, str]] = {
     "reachability": {
         "radius": "fidelity.radius",
         "power_iterations": "fidelity.power_iterations",
+        "minkowski_sum": "fidelity.minkowski_sum",
     },
 }
 
@@ -536,7 +537,10 @@ def _apply_fidelity(
     """Route the switches that live in the world, the reachability and the solver (S12)."""
     world = dataclasses.replace(world, solid_obstacles=fidelity.solid_obstacles)
     reachability = dataclasses.replace(
-        reachability, radius=fidelity.radius, power_iterations=fidelity.power_iterations
+        reachability,
+        radius=fidelity.radius,
+        power_iterations=fidelity.power_iterations,
+        minkowski_sum=fidelity.minkowski_sum,
     )
     if fidelity.is_original("ipopt_options"):
         solver = dataclasses.replace(solver, ipopt={**solver.ipopt, **fidelity.original_ipopt})

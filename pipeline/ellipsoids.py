@@ -49,6 +49,12 @@ RADIUS_METHODS = ("exact", "power_iteration")
 #: factor, and two points sum to a point (``p = 1``).
 TRACE_GUARD = 1e-12
 
+#: The original's guard in the Minkowski weight, on the second summand's trace only (ORIGINAL 4.1).
+ORIGINAL_TRACE_GUARD = 1e-9
+
+#: How Minkowski sums are formed (ReachabilityParams.minkowski_sum; fidelity.minkowski_sum).
+MINKOWSKI_FORMS = ("guarded", "original")
+
 #: Smoothing added under the discriminant of the 2x2 eigenvalue formula,
 #: ``lambda_max = (tr Q + sqrt((Q11 - Q22)^2 + 4 Q12^2 + EIGEN_SMOOTHING)) / 2`` (units m^4).
 #: It overestimates ``lambda_max`` by at most ``sqrt(EIGEN_SMOOTHING) / 2 = 5e-7 m^2`` (so the
@@ -87,6 +93,9 @@ class ReachabilityParams:
         ``fidelity.radius``).
     power_iterations : int
         Iterations of the original's power method (8).
+    minkowski_sum : {"guarded", "original"}
+        ``guarded``: :func:`minkowski_sum` with :data:`TRACE_GUARD` on both traces; ``original``:
+        the original's guard and order of summands (ORIGINAL 4.1, 4.3; ``fidelity.minkowski_sum``).
     """
 
     beta: float = 2.0
@@ -96,8 +105,13 @@ class ReachabilityParams:
     horizon: int = 4
     radius: str = "exact"
     power_iterations: int = 8
+    minkowski_sum: str = "guarded"
 
     def __post_init__(self) -> None:
+        if self.minkowski_sum not in MINKOWSKI_FORMS:
+            raise ValueError(
+                f"minkowski_sum must be one of {MINKOWSKI_FORMS}, got {self.minkowski_sum!r}"
+            )
         if self.radius not in RADIUS_METHODS:
             raise ValueError(f"radius must be one of {RADIUS_METHODS}, got {self.radius!r}")
         if self.power_iterations < 1:
@@ -255,7 +269,9 @@ def box_to_ellipsoid(half_widths: ArrayLike) -> Expr:
 
 
 def minkowski_sum(
-    first: Ellipsoid | EllipsoidExpr, second: Ellipsoid | EllipsoidExpr
+    first: Ellipsoid | EllipsoidExpr,
+    second: Ellipsoid | EllipsoidExpr,
+    original_guard: bool = False,
 ) -> EllipsoidExpr:
     """Outer ellipsoid of the Minkowski sum of two ellipsoids (S4).
 
@@ -270,13 +286,22 @@ def minkowski_sum(
     first, second : Ellipsoid or EllipsoidExpr
         The summands ``E(c1, Q1)`` and ``E(c2, Q2)``.
 
+    original_guard : bool
+        ORIGINAL 4.1 (``fidelity.minkowski_sum: original``): the original's
+        ``p = sqrt(tr Q1 / (tr Q2 + 1e-9))``, guarded on the second summand only. Its 1e-9 is
+        not small against the mean remainder's trace (~1e-7), so the order of the summands and
+        the guard change the shapes by ~1e-6 relative.
+
     Returns
     -------
     EllipsoidExpr
         The outer-approximating ellipsoid.
     """
     e1, e2 = as_ellipsoid(first), as_ellipsoid(second)
-    p = ca.sqrt((ca.trace(e1.shape) + TRACE_GUARD) / (ca.trace(e2.shape) + TRACE_GUARD))
+    if original_guard:
+        p = ca.sqrt(ca.trace(e1.shape) / (ca.trace(e2.shape) + ORIGINAL_TRACE_GUARD))
+    else:
+        p = ca.sqrt((ca.trace(e1.shape) + TRACE_GUARD) / (ca.trace(e2.shape) + TRACE_GUARD))
     shape = (1 + 1 / p) * e1.shape + (1 + p) * e2.shape
     return EllipsoidExpr(e1.centre + e2.centre, shape)
 
@@ -489,6 +514,8 @@ def remainder_ellipsoid(
     zero = ca.DM.zeros(DIM, 1)
     mean_box = EllipsoidExpr(zero, box_to_ellipsoid(mean_half_widths))
     std_box = EllipsoidExpr(zero, box_to_ellipsoid(std_half_widths))
+    if params.minkowski_sum == "original":
+        return minkowski_sum(std_box, mean_box, original_guard=True)  # ORIGINAL 4.3: Q_sigma first
     return minkowski_sum(mean_box, std_box)
 
 
@@ -533,11 +560,14 @@ def propagate(
 
     growth = ca.DM.eye(DIM) + a
     position_linear = EllipsoidExpr(e.centre + mu, growth @ e.shape @ growth.T)
-    position = minkowski_sum(position_linear, remainder)
-
     velocity_linear = EllipsoidExpr(mu / dt, (a / dt) @ e.shape @ (a / dt).T)
     velocity_remainder = EllipsoidExpr(remainder.centre / dt, remainder.shape / dt**2)
-    velocity = minkowski_sum(velocity_linear, velocity_remainder)
+    if params.minkowski_sum == "original":  # ORIGINAL 4.3: the remainder first
+        position = minkowski_sum(remainder, position_linear, original_guard=True)
+        velocity = minkowski_sum(velocity_remainder, velocity_linear, original_guard=True)
+    else:
+        position = minkowski_sum(position_linear, remainder)
+        velocity = minkowski_sum(velocity_linear, velocity_remainder)
     return position, velocity
 
 

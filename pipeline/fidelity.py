@@ -28,6 +28,7 @@ CHOICES: dict[str, tuple[str, str]] = {
     "robot_execution": ("planned", "original"),
     "infeasible_fallback": ("stop", "infeasible_control"),
     "radius": ("exact", "power_iteration"),
+    "minkowski_sum": ("guarded", "original"),
     "gp_fit": ("ours", "gpy"),
     "gp_jitter": ("single", "original"),
     "surrogate": ("rescaled", "original"),
@@ -74,6 +75,10 @@ class FidelityParams:
     (``Q_11`` for a diagonal ``Q``)."""
     power_iterations: int = 8
     """ORIGINAL 4.1: iterations of the power method."""
+    minkowski_sum: str = "guarded"
+    """ORIGINAL 4.1, 4.3: the weight ``p`` of the Minkowski sums guarded on both traces by 1e-12
+    (``guarded``), or the original's ``p = sqrt(tr Q1 / (tr Q2 + 1e-9))`` with its order of
+    summands (``original``). The 1e-9 is not small against the mean remainder's trace."""
     gp_fit: str = "ours"
     """ORIGINAL 3: ``ours`` = L-BFGS-B on log-parameters with analytic gradients (S3);
     ``gpy`` = GPy's procedure (Logexp transform, GPy's objective with its 1e-8 jitter,

@@ -11,6 +11,7 @@ fidelity:
   infeasible_fallback: stop        # S11.4: no stored plan left -> safety stop u = 0
   radius: exact                    # S11.5: r^2 = lambda_max(Q)
   power_iterations: 8              # ORIGINAL 4.1 (used only by radius: power_iteration)
+  minkowski_sum: guarded           # S4: Minkowski weight guarded by 1e-12 on both traces
   gp_fit: ours                     # S3: L-BFGS-B on log-parameters
   gp_jitter: single                # S3: mean and variance share K + sn^2 I
   surrogate: rescaled              # S6: CASI surrogate given to IPOPT in an equivalent, rescaled form

@@ -11,6 +11,7 @@ fidelity:
   infeasible_fallback: infeasible_control   # ORIGINAL 6.6: executes the infeasible solution's first control
   radius: power_iteration          # ORIGINAL 4.1: 8 power iterations from e1
   power_iterations: 8
+  minkowski_sum: original         # ORIGINAL 4.1: p = sqrt(tr Q1 / (tr Q2 + 1e-9)), remainder first
   gp_fit: gpy                      # ORIGINAL 3: GPy's fit (Logexp, 1e-8 jitter, L-BFGS-B, 1000 iterations)
   gp_jitter: original              # ORIGINAL 3: mean +1e-8; variance +1e-8 after the fit, +1e-5 after updates
   surrogate: original              # ORIGINAL 6.4: C_SI - max(theta1 C_CA, theta2 C_CA) <= 0 given to IPOPT
