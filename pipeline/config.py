@@ -485,6 +485,7 @@ def build_settings(
         solver=solver,
         gp_max_points=gp.max_points,
         surrogate_form=fidelity.surrogate,
+        nlp_form=fidelity.nlp_formulation,
     )
     dataset = DatasetParams(
         starts=loop.dataset_starts,

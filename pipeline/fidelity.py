@@ -32,6 +32,7 @@ CHOICES: dict[str, tuple[str, str]] = {
     "gp_fit": ("ours", "gpy"),
     "gp_jitter": ("single", "original"),
     "surrogate": ("rescaled", "original"),
+    "nlp_formulation": ("reduced", "original"),
     "ca_constraint": ("exact", "original"),
     "ipopt_options": ("spec", "original"),
     "collision_judging": ("substeps", "original"),
@@ -91,6 +92,12 @@ class FidelityParams:
     """ORIGINAL 6.4: the CASI surrogate reaches IPOPT ``rescaled`` (an equivalent form of the
     scale of ``C_CA``, pipeline.planner) or in the ``original`` form ``C_SI - max(theta1 C_CA,
     theta2 C_CA) <= 0``. Feasibility is judged on the original form either way."""
+    nlp_formulation: str = "reduced"
+    """ORIGINAL 6.1-6.5: ``reduced`` = 8 scaled controls, dynamics eliminated, E^1 rows checked
+    outside the NLP (pipeline.planner); ``original`` = the original's 24 free variables
+    (positions, velocities, controls), dynamics and every bound as constraint rows with the
+    original's +-1e-6 equality band, the QP guess in all 24 variables, and the original's own
+    feasibility check on those rows. Same optimum, different IPOPT paths (and verdicts)."""
     ca_constraint: str = "exact"
     """ORIGINAL 6.4, 11.1 item 5: ``C_CA`` from the exact ``Q^-1`` (``exact``), or with 1e-9 added
     to every entry of ``Q`` and the CA bound ``C_CA >= 1e-6`` (``original``)."""

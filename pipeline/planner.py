@@ -61,6 +61,10 @@ from pipeline.safety import SafetyParams, ca_constraint, si_constraints, surroga
 SafetyKind = Literal["ca", "casi"]
 #: Forms of the CASI surrogate given to IPOPT (PlannerSpec.surrogate_form).
 SURROGATE_FORMS = ("rescaled", "original")
+#: Formulations of the NLP (PlannerSpec.nlp_form).
+NLP_FORMS = ("reduced", "original")
+#: ORIGINAL 6.2, 6.4: the original's tolerance band of its equality rows (dynamics, rest).
+ORIGINAL_EQUALITY_BAND = 1e-6
 PlanStatus = Literal["feasible", "shifted", "stop"]
 
 #: Dimension of positions, velocities and controls (2-D benchmark).
@@ -169,6 +173,12 @@ class PlannerSpec:
         :func:`surrogate_nlp_rows` (default) or the SPEC's own ``C_SI - max(theta1 C_CA,
         theta2 C_CA)``, as the original passes it (ORIGINAL 6.4; ``fidelity.surrogate``).
         Feasibility is judged on the SPEC's form either way.
+    nlp_form : {"reduced", "original"}
+        ``reduced``: 8 scaled controls, the dynamics eliminated (module docstring);
+        ``original``: the original's NLP (ORIGINAL 6.1-6.5; ``fidelity.nlp_formulation``) with
+        positions, velocities and controls as 24 free variables, the dynamics as equality rows
+        within +-1e-6, every bound as a constraint row and the E^1 workspace rows included;
+        feasibility is then the original's own check, every row within its bounds +-tol.
     """
 
     safety: SafetyKind
@@ -178,10 +188,13 @@ class PlannerSpec:
     solver: SolverOptions = field(default_factory=SolverOptions)
     gp_max_points: int = 100
     surrogate_form: str = "rescaled"
+    nlp_form: str = "reduced"
 
     def __post_init__(self) -> None:
         if self.safety not in ("ca", "casi"):
             raise ValueError(f"safety must be 'ca' or 'casi', got {self.safety!r}")
+        if self.nlp_form not in NLP_FORMS:
+            raise ValueError(f"nlp_form must be one of {NLP_FORMS}, got {self.nlp_form!r}")
         if self.surrogate_form not in SURROGATE_FORMS:
             raise ValueError(
                 f"surrogate_form must be one of {SURROGATE_FORMS}, got {self.surrogate_form!r}"
@@ -340,6 +353,19 @@ class Planner:
         parameters = ca.vertcat(p_r0, v_r0, goal, first, gp_parameters)
         controls = [u[DIM * t : DIM * (t + 1)] for t in range(horizon)]
         positions, velocities = rollout(p_r0, v_r0, controls, robot.dt)
+        # The human-free QP (initial guess) is always posed in the reduced variables.
+        free_positions, free_velocities = positions, velocities
+        original_form = spec.nlp_form == "original"
+        decision = scaled
+        robot_rows: list[_Constraint] = []
+        if original_form:
+            # ORIGINAL 6.1: x = [pR; vR; u], each (T, 2) stored column by column.
+            decision = ca.MX.sym("x", 3 * n_u)
+            positions, velocities, controls = (
+                _original_columns(decision[k * n_u : (k + 1) * n_u], horizon) for k in range(3)
+            )
+            u = ca.vertcat(*controls)
+            robot_rows = self._original_robot_rows(p_r0, v_r0, positions, velocities, controls)
 
         position_ellipsoids = [_unpack_ellipsoid(first[:_ELLIPSOID_SIZE])]
         velocity_ellipsoids = [_unpack_ellipsoid(first[_ELLIPSOID_SIZE:])]
@@ -360,27 +386,41 @@ class Planner:
             position_ellipsoids.append(EllipsoidExpr(c_p, q_p))
             velocity_ellipsoids.append(EllipsoidExpr(c_v, q_v))
 
-        named = self._dynamics_constraints(positions, velocities)
-        named += self._human_constraints(
-            positions, velocities, position_ellipsoids, velocity_ellipsoids, nlp_form=False
-        )
-        nlp_rows = self._dynamics_constraints(positions, velocities)
-        nlp_rows += self._human_constraints(
-            positions, velocities, position_ellipsoids, velocity_ellipsoids, nlp_form=True
-        )
+        human = {
+            form: self._human_constraints(
+                positions,
+                velocities,
+                position_ellipsoids,
+                velocity_ellipsoids,
+                nlp_form=form,
+                keep_first_workspace=original_form,
+            )
+            for form in (False, True)
+        }
+        if original_form:
+            named = robot_rows + human[False]
+            nlp_rows = robot_rows + human[True]
+        else:
+            named = self._dynamics_constraints(positions, velocities) + human[False]
+            nlp_rows = self._dynamics_constraints(positions, velocities) + human[True]
         self.constraint_names = tuple(c.name for c in named)
         self._lbg = np.array([c.lower for c in named], dtype=float)
         self._ubg = np.array([c.upper for c in named], dtype=float)
         self._nlp_lbg = np.array([c.lower for c in nlp_rows], dtype=float)
         self._nlp_ubg = np.array([c.upper for c in nlp_rows], dtype=float)
-        self._lbx = np.full(n_u, -1.0)
-        self._ubx = np.full(n_u, 1.0)
+        n_x = decision.numel()
+        self._lbx = np.full(n_x, -np.inf if original_form else -1.0)
+        self._ubx = np.full(n_x, np.inf if original_form else 1.0)
+        self._free_bound = np.ones(n_u)
 
         objective = robot.control_weight * ca.sumsqr(u) + robot.terminal_weight * ca.sumsqr(
             positions[-1] - goal
         )
+        free_objective = robot.control_weight * ca.sumsqr(
+            scaled * robot.control_bound
+        ) + robot.terminal_weight * ca.sumsqr(free_positions[-1] - goal)
         nlp = {
-            "x": scaled,
+            "x": decision,
             "p": parameters,
             "f": objective,
             "g": ca.vertcat(*[c.expression for c in nlp_rows]),
@@ -392,23 +432,23 @@ class Planner:
         }
         self._solver = ca.nlpsol("safe_mpc", "ipopt", nlp, options)
         self._g_function = ca.Function(
-            "constraints", [scaled, parameters], [ca.vertcat(*[c.expression for c in named])]
+            "constraints", [decision, parameters], [ca.vertcat(*[c.expression for c in named])]
         )
-        self._objective_function = ca.Function("objective", [scaled, parameters], [objective])
+        self._objective_function = ca.Function("objective", [decision, parameters], [objective])
         ellipsoid_outputs = []
         for e in (*position_ellipsoids, *velocity_ellipsoids):
             ellipsoid_outputs += [e.centre, e.shape]
         self._ellipsoid_function = ca.Function(
-            "ellipsoids", [scaled, parameters], ellipsoid_outputs
+            "ellipsoids", [decision, parameters], ellipsoid_outputs
         )
         self._first_step_function = self._build_first_step()
 
         # The human-free problem (S6.1 initial guess): same objective and robot constraints.
-        free = self._dynamics_constraints(positions, velocities)
+        free = self._dynamics_constraints(free_positions, free_velocities)
         qp = {
             "x": scaled,
             "p": ca.vertcat(p_r0, v_r0, goal),
-            "f": objective,
+            "f": free_objective,
             "g": ca.vertcat(*[c.expression for c in free]),
         }
         self._free_lbg = np.array([c.lower for c in free], dtype=float)
@@ -475,6 +515,63 @@ class Planner:
             out.append(_Constraint(f"terminal_rest[{name}]", velocities[-1][axis], 0.0, 0.0))
         return out
 
+    def _original_robot_rows(
+        self,
+        p_r0: Any,
+        v_r0: Any,
+        positions: list[Any],
+        velocities: list[Any],
+        controls: list[Any],
+    ) -> list[_Constraint]:
+        """The original's robot rows, in its order (ORIGINAL 6.4): bounds of u, pR and vR
+        (``vR^T`` within the equality band: terminal rest), then the dynamics of S6.2 as
+        equalities within the band."""
+        robot = self.spec.robot
+        lo, hi = robot.position_bounds
+        ub, vb, band = robot.control_bound, robot.velocity_bound, ORIGINAL_EQUALITY_BAND
+        horizon = robot.horizon
+        rows: list[_Constraint] = []
+        for name, values, lower, upper in (
+            ("control", controls, -ub, ub),
+            ("position", positions, lo, hi),
+        ):
+            rows += [
+                _Constraint(f"{name}[t={t + 1},{'xy'[a]}]", values[t][a], lower, upper)
+                for t in range(horizon)
+                for a in range(DIM)
+            ]
+        for t in range(horizon):
+            bound = band if t == horizon - 1 else vb
+            name = "terminal_rest" if t == horizon - 1 else "velocity"
+            for a in range(DIM):
+                rows.append(
+                    _Constraint(f"{name}[t={t + 1},{'xy'[a]}]", velocities[t][a], -bound, bound)
+                )
+        previous_p, previous_v = p_r0, v_r0
+        position_rows, velocity_rows = [], []
+        for t in range(horizon):
+            p_next = previous_p + robot.dt * velocities[t]
+            v_next = previous_v + robot.dt * controls[t] / robot.mass
+            for a in range(DIM):
+                position_rows.append(
+                    _Constraint(
+                        f"dynamics_position[t={t + 1},{'xy'[a]}]",
+                        positions[t][a] - p_next[a],
+                        -band,
+                        band,
+                    )
+                )
+                velocity_rows.append(
+                    _Constraint(
+                        f"dynamics_velocity[t={t + 1},{'xy'[a]}]",
+                        velocities[t][a] - v_next[a],
+                        -band,
+                        band,
+                    )
+                )
+            previous_p, previous_v = positions[t], velocities[t]
+        return rows + position_rows + velocity_rows
+
     def _human_constraints(
         self,
         positions: list[Any],
@@ -483,6 +580,7 @@ class Planner:
         velocity_ellipsoids: list[EllipsoidExpr],
         *,
         nlp_form: bool,
+        keep_first_workspace: bool = False,
     ) -> list[_Constraint]:
         """Paper (b) and the CA / CASI constraints; ``nlp_form`` selects IPOPT's equivalent rows.
 
@@ -493,7 +591,7 @@ class Planner:
         lo, hi = spec.robot.human_workspace
         out: list[_Constraint] = []
         for t, e_p in enumerate(position_ellipsoids, start=1):
-            if nlp_form and t == 1:
+            if nlp_form and t == 1 and not keep_first_workspace:
                 continue  # E_p^1 is a parameter: checked numerically, not given to IPOPT
             # Paper (b): E_p^t inside P_H.
             values = workspace_constraints(e_p, (lo, lo), (hi, hi))
@@ -530,8 +628,8 @@ class Planner:
         solution = self._qp(
             x0=np.zeros(DIM * robot.horizon),
             p=p,
-            lbx=self._lbx,
-            ubx=self._ubx,
+            lbx=-self._free_bound,
+            ubx=self._free_bound,
             lbg=self._free_lbg,
             ubg=self._free_ubg,
         )
@@ -599,7 +697,18 @@ class Planner:
         v_r = np.asarray(robot_velocity, dtype=float)
         parameters = self.nlp_parameters(p_r, v_r, human_position, gp_parameters)
         guess = self.human_free_plan(p_r, v_r) if initial_guess is None else initial_guess
-        x0 = np.asarray(guess, dtype=float).ravel() / robot.control_bound
+        guess_controls = np.asarray(guess, dtype=float).reshape(robot.horizon, DIM)
+        original_form = self.spec.nlp_form == "original"
+        if original_form:  # ORIGINAL 6.5: the QP's positions, velocities and controls
+            guess_positions, guess_velocities = rollout(p_r, v_r, list(guess_controls), robot.dt)
+            x0 = np.concatenate(
+                [
+                    _original_layout(np.array(m))
+                    for m in (guess_positions, guess_velocities, guess_controls)
+                ]
+            )
+        else:
+            x0 = guess_controls.ravel() / robot.control_bound
         solution = self._solver(
             x0=x0,
             p=parameters,
@@ -609,13 +718,18 @@ class Planner:
             ubg=self._nlp_ubg,
         )
         stats = self._solver.stats()
-        scaled = np.asarray(solution["x"], dtype=float).ravel()
-        violated, max_violation = self._violations(scaled, parameters)
-        control = (scaled * robot.control_bound).reshape(robot.horizon, DIM)
-        positions, velocities = rollout(p_r, v_r, list(control), robot.dt)
-        ellipsoids = [
-            np.asarray(v, dtype=float) for v in self._ellipsoid_function(scaled, parameters)
-        ]
+        x = np.asarray(solution["x"], dtype=float).ravel()
+        violated, max_violation = self._violations(x, parameters)
+        if original_form:  # the solution's own positions and velocities (ORIGINAL 6.1)
+            n_u = DIM * robot.horizon
+            positions, velocities, control = (
+                x[k * n_u : (k + 1) * n_u].reshape(DIM, robot.horizon).T for k in range(3)
+            )
+        else:
+            control = (x * robot.control_bound).reshape(robot.horizon, DIM)
+            rolled = rollout(p_r, v_r, list(control), robot.dt)
+            positions, velocities = np.array(rolled[0]), np.array(rolled[1])
+        ellipsoids = [np.asarray(v, dtype=float) for v in self._ellipsoid_function(x, parameters)]
         pairs = [
             Ellipsoid(centre=ellipsoids[2 * k].ravel(), shape=ellipsoids[2 * k + 1])
             for k in range(2 * robot.horizon)
@@ -632,24 +746,56 @@ class Planner:
             velocity_ellipsoids=tuple(pairs[robot.horizon :]),
             violated=violated,
             max_violation=max_violation,
-            objective=float(self._objective_function(scaled, parameters)),
+            objective=float(self._objective_function(x, parameters)),
         )
 
-    def _violations(self, scaled: np.ndarray, parameters: ca.DM) -> tuple[tuple[str, ...], float]:
-        """Re-evaluate every named constraint (S6.1) at ``x``; names of those off by > the tol."""
+    def violations_at(
+        self,
+        x: np.ndarray,
+        robot_position: np.ndarray,
+        robot_velocity: np.ndarray,
+        human_position: np.ndarray,
+        gp_parameters: np.ndarray,
+    ) -> tuple[tuple[str, ...], float]:
+        """The constraints violated at a decision vector ``x`` of this planner's NLP form, and
+        the largest violation (the feasibility judgement of :meth:`solve`, S6.1)."""
+        parameters = self.nlp_parameters(
+            np.asarray(robot_position, float),
+            np.asarray(robot_velocity, float),
+            human_position,
+            gp_parameters,
+        )
+        return self._violations(np.asarray(x, dtype=float), parameters)
+
+    def _violations(self, x: np.ndarray, parameters: ca.DM) -> tuple[tuple[str, ...], float]:
+        """Re-evaluate every named constraint (S6.1) at ``x``; names of those off by more than the tol.
+
+        In the original formulation the control bounds are rows of the NLP already."""
         tol = self.spec.solver.feasibility_tol
-        g = np.asarray(self._g_function(scaled, parameters), dtype=float).ravel()
+        g = np.asarray(self._g_function(x, parameters), dtype=float).ravel()
         excess = np.maximum(self._lbg - g, g - self._ubg)
         excess = np.where(np.isnan(g), np.inf, excess)
         names = [n for n, e in zip(self.constraint_names, excess, strict=True) if e > tol]
+        if self.spec.nlp_form == "original":
+            return tuple(names), max(float(np.max(excess, initial=0.0)), 0.0)
         bound = self.spec.robot.control_bound
-        control = scaled * bound
+        control = x * bound
         bound_excess = np.maximum(-bound - control, control - bound)
         for t, e in enumerate(bound_excess):
             if e > tol:
                 names.append(f"control[t={t // DIM + 1},{'xy'[t % DIM]}]")
         worst = float(max(np.max(excess, initial=0.0), np.max(bound_excess, initial=0.0)))
         return tuple(names), max(worst, 0.0)
+
+
+def _original_columns(block: Any, horizon: int) -> list[Any]:
+    """A ``(T, 2)`` matrix stored column by column (the original's layout) -> T 2-vectors."""
+    return [ca.vertcat(block[t], block[horizon + t]) for t in range(horizon)]
+
+
+def _original_layout(matrix: np.ndarray) -> np.ndarray:
+    """``(T, 2)`` numbers -> the original's column-by-column layout."""
+    return np.asarray(matrix, dtype=float).T.ravel()
 
 
 def _unpack_ellipsoid(values: Any) -> EllipsoidExpr:

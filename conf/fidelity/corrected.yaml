@@ -15,6 +15,7 @@ fidelity:
   gp_fit: ours                     # S3: L-BFGS-B on log-parameters
   gp_jitter: single                # S3: mean and variance share K + sn^2 I
   surrogate: rescaled              # S6: CASI surrogate given to IPOPT in an equivalent, rescaled form
+  nlp_formulation: reduced        # S6: 8 scaled controls, dynamics eliminated
   ca_constraint: exact             # S5: C_CA with the exact inverse of Q, C_CA >= 0
   ipopt_options: spec              # S6.1: IPOPT options of conf/solver
   collision_judging: substeps      # S8, S11.6: judged on the simulated sub-steps, at the colliding instants

@@ -15,6 +15,7 @@ fidelity:
   gp_fit: gpy                      # ORIGINAL 3: GPy's fit (Logexp, 1e-8 jitter, L-BFGS-B, 1000 iterations)
   gp_jitter: original              # ORIGINAL 3: mean +1e-8; variance +1e-8 after the fit, +1e-5 after updates
   surrogate: original              # ORIGINAL 6.4: C_SI - max(theta1 C_CA, theta2 C_CA) <= 0 given to IPOPT
+  nlp_formulation: original       # ORIGINAL 6.1: 24 variables, dynamics and bounds as rows, its feasibility check
   ca_constraint: original          # ORIGINAL 6.4: 1e-9 on every entry of Q, C_CA >= 1e-6
   ipopt_options: original          # ORIGINAL 6.5: required_infeasibility_reduction 0.85
   collision_judging: original      # ORIGINAL 8.1: Hermite paths, unsafe if Omega > Omega_max anywhere in the second
