@@ -142,16 +142,31 @@ class FidelityParams:
 
     def differences(self) -> tuple[str, ...]:
         """The switches set to the original's behaviour, in declaration order."""
-        keys = [*BOOLEAN_SWITCHES, *CHOICES]
-        order = [f.name for f in dataclasses.fields(self)]
-        return tuple(k for k in sorted(keys, key=order.index) if self.is_original(k))
+        return tuple(k for k in switch_names() if self.is_original(k))
 
 
-#: Every switch, for the ablation: name -> the command-line override that flips it.
-def flip_overrides() -> dict[str, str]:
-    """``{switch: "fidelity.<switch>=<original value>"}`` for every switch."""
-    out = {k: f"fidelity.{k}={str(not v).lower()}" for k, v in BOOLEAN_SWITCHES.items()}
-    out.update({k: f"fidelity.{k}={v[1]}" for k, v in CHOICES.items()})
+#: Overrides a switch needs besides its own (the original's datasets need a larger GP buffer).
+COMPANION_OVERRIDES: dict[str, tuple[str, ...]] = {"dataset_rule": ("gp.max_points=120",)}
+
+
+def switch_names() -> tuple[str, ...]:
+    """Every switch, in the order of :class:`FidelityParams`'s fields."""
+    keys = {*BOOLEAN_SWITCHES, *CHOICES}
+    return tuple(f.name for f in dataclasses.fields(FidelityParams) if f.name in keys)
+
+
+def flip_overrides() -> dict[str, tuple[str, ...]]:
+    """For the ablation: ``{switch: command-line overrides that flip it alone}``, in field order.
+
+    Each flips one switch of the ``corrected`` profile to the original's value (plus
+    :data:`COMPANION_OVERRIDES` where the switch needs them).
+    """
+    out: dict[str, tuple[str, ...]] = {}
+    for key in switch_names():
+        value = (
+            str(not BOOLEAN_SWITCHES[key]).lower() if key in BOOLEAN_SWITCHES else CHOICES[key][1]
+        )
+        out[key] = (f"fidelity.{key}={value}", *COMPANION_OVERRIDES.get(key, ()))
     return out
 
 
