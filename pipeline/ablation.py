@@ -1,10 +1,12 @@
 """Run the fidelity ablation: the ablation grid once per switch flipped alone (docs/fidelity.md).
 
-Each switch of :mod:`pipeline.fidelity` is flipped from the ``corrected`` profile to the
-original's value, alone, and ``experiment=ablation`` (env1 and env2 x 3 behaviours x 3 planners
-x 30 trials) is swept into ``OUT/<switch>/`` with the project's own sweeper, so every run has its
-manifest, resumes after an interruption and records failures. The baselines (corrected and
-original) are the same trials of ``results/paper`` and ``results/paper_original``.
+``experiment=ablation`` (env1 and env2 x 3 behaviours x 3 planners x 30 trials) is swept into
+``OUT/corrected/`` under the corrected profile and into ``OUT/<switch>/`` once for each switch of
+:mod:`pipeline.fidelity` flipped alone to the original's value, with the project's own sweeper
+(manifest, resume after an interruption, failures recorded). The ``original`` baseline is the
+same 540 trials of ``results/paper_original`` (same seeds and configs). The corrected baseline is
+run here rather than taken from ``results/paper`` so that every run of the ablation comes from
+the same code.
 
 Usage::
 
@@ -24,16 +26,24 @@ from pathlib import Path
 
 from pipeline.fidelity import flip_overrides
 
+#: The run of the corrected profile itself (no switch flipped).
+CORRECTED = "corrected"
+
+
+def runs() -> dict[str, tuple[str, ...]]:
+    """Every run of the ablation: name -> its overrides (``corrected`` first)."""
+    return {CORRECTED: (), **flip_overrides()}
+
 
 def sweep_command(switch: str, out: Path, jobs: int) -> list[str]:
-    """The sweep of one switch's run."""
+    """The sweep of one run."""
     return [
         sys.executable,
         "-m",
         "pipeline.run",
         "-m",
         "experiment=ablation",
-        *flip_overrides()[switch],
+        *runs()[switch],
         f"results_dir={out / switch}",
         f"hydra.launcher.n_jobs={jobs}",
     ]
@@ -41,7 +51,7 @@ def sweep_command(switch: str, out: Path, jobs: int) -> list[str]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line (see the module docstring)."""
-    switches = list(flip_overrides())
+    switches = list(runs())
     parser = argparse.ArgumentParser(prog="python -m pipeline.ablation", description=__doc__)
     parser.add_argument("--out", type=Path, default=Path("results/ablation/runs"))
     parser.add_argument("--jobs", type=int, default=2, help="local workers per sweep")
@@ -55,7 +65,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     started = time.perf_counter()
     for number, switch in enumerate(chosen, start=1):
         print(
-            f"ablation {number}/{len(chosen)}: {switch} ({' '.join(flip_overrides()[switch])})"
+            f"ablation {number}/{len(chosen)}: {switch} ({' '.join(runs()[switch]) or 'corrected'})"
             f" -> {args.out / switch}",
             flush=True,
         )
