@@ -37,6 +37,12 @@ class HumanQPParams:
     """Smallest horizon ``N`` (S2.3: ``N = T_ref / D``, at least 15)."""
     applied_duration: float = 1.0
     """Time over which the plan's first controls are applied: one environment step, in s (S2.3)."""
+    position_box: tuple[float, float] | None = None
+    """Bounds ``lo <= p_k <= hi`` on every planned position, per axis, or None (S2.3 as written:
+    no bound). The world fills it in from the box the human lives in (``fidelity.human_qp_box``):
+    a plan through a wall that the pymunk world then stops makes the human rebound."""
+    max_active_set_iterations: int = 200
+    """Guard of the active-set solve when ``position_box`` binds."""
 
     def __post_init__(self) -> None:
         if not self.step > 0.0:
@@ -191,9 +197,67 @@ def solve_human_qp(
     hessian_inv_c = scipy.linalg.cho_solve(factor, c)
     multiplier = (c @ unconstrained + v0) / (c @ hessian_inv_c)
     controls = unconstrained - np.outer(hessian_inv_c, multiplier)
+    if params.position_box is not None:
+        lo, hi = params.position_box
+        for axis in range(2):
+            planned = free_position[:, axis] + g @ controls[:, axis]
+            if planned.min() < lo or planned.max() > hi:
+                controls[:, axis] = _bounded_axis(
+                    hessian, rhs[:, axis], c, -v0[axis], g, free_position[:, axis], lo, hi, params
+                )
     return HumanPlan(
         controls=controls,
         positions=free_position + g @ controls,
         velocities=free_velocity + h @ controls,
         n_applied=params.n_applied,
+    )
+
+
+def _bounded_axis(
+    hessian: FloatArray,
+    rhs: FloatArray,
+    rest_row: FloatArray,
+    rest_value: float,
+    position_map: FloatArray,
+    free_position: FloatArray,
+    lo: float,
+    hi: float,
+    params: HumanQPParams,
+) -> FloatArray:
+    """One axis of the QP with the box ``lo <= p_k <= hi``: a primal active-set method.
+
+    ``min 1/2 u^T H u - rhs^T u`` s.t. ``rest_row^T u = rest_value`` and
+    ``lo - free_k <= G_k u <= hi - free_k``. Violated bounds are made active (as equalities) one
+    at a time, the most violated first; an active bound whose multiplier has the wrong sign is
+    released. The problem is strictly convex, so the point where no bound is violated and every
+    multiplier has its sign is the unique optimum (KKT).
+    """
+    n = hessian.shape[0]
+    active: dict[int, float] = {}  # step k -> the bound it is held at
+    for _ in range(params.max_active_set_iterations):
+        rows = [rest_row, *(position_map[k] for k in active)]
+        values = [rest_value, *(bound - free_position[k] for k, bound in active.items())]
+        a = np.array(rows)
+        kkt = np.block([[hessian, a.T], [a, np.zeros((len(rows), len(rows)))]])
+        solution = np.linalg.solve(kkt, np.concatenate([rhs, values]))
+        u, multipliers = solution[:n], solution[n:]
+        # H u - rhs + A^T lambda = 0: an upper bound needs lambda >= 0, a lower one lambda <= 0.
+        wrong = [
+            k
+            for k, lam in zip(active, multipliers[1:], strict=True)
+            if (active[k] == hi and lam < -1e-12) or (active[k] == lo and lam > 1e-12)
+        ]
+        if wrong:
+            del active[wrong[0]]
+            continue
+        planned = free_position + position_map @ u
+        excess = np.maximum(planned - hi, lo - planned)
+        excess[list(active)] = 0.0
+        worst = int(np.argmax(excess))
+        if excess[worst] <= 1e-12:
+            return u
+        active[worst] = hi if planned[worst] > hi else lo
+    raise HumanQPError(
+        f"the human's QP with the box [{lo}, {hi}] did not converge in "
+        f"{params.max_active_set_iterations} active-set iterations"
     )

@@ -35,6 +35,7 @@ the projection, then recording.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -100,6 +101,11 @@ class WorldParams:
     clip_margin: float = 1e-5
     """ORIGINAL 2.4: with ``solid_obstacles = False``, positions are clipped into the box shrunk
     by this margin (and the robot, when the caller asks for it, into its own box)."""
+    qp_box_margin: float | None = None
+    """S2.3 (``fidelity.human_qp_box``): the human's QP keeps every planned position in the box
+    shrunk by this margin, or plans without bounds (None, S2.3 as written). With solid walls, a
+    plan through a wall is stopped by it and the rest of the open-loop controls then throw the
+    human back (docs/fidelity.md, "Why H-Away-R differs")."""
     velocity_clip: float = 100.0 - 1e-5
     """ORIGINAL 2.4: with ``solid_obstacles = False``, each human velocity component is clipped
     to +-this after every step (it never binds: the human walks at ~0.1 m/s)."""
@@ -213,6 +219,11 @@ class World:
             policy if policy is not None else solve_policy(self.grid, environment, self.params.mdp)
         )
         self._weights = behaviour.weights()
+        self._qp = self.params.qp
+        if self.params.qp_box_margin is not None:
+            low, high = self.grid.box
+            margin = self.params.qp_box_margin
+            self._qp = dataclasses.replace(self._qp, position_box=(low + margin, high - margin))
         self._rng = rng
         self._space: pymunk.Space | None = None
         self._human, self._human_shape, self._robot, self._robot_shape = self._make_agents()
@@ -368,7 +379,7 @@ class World:
             start.human_velocity,
             start.robot_position,
             p.human_mass,
-            p.qp,
+            self._qp,
         )
         self._robot.velocity = _vec(robot_velocity)
         start_velocity = np.asarray(robot_velocity, dtype=float)

@@ -1,12 +1,12 @@
 """Run the fidelity ablation: the ablation grid once per switch flipped alone (docs/fidelity.md).
 
 ``experiment=ablation`` (env1 and env2 x 3 behaviours x 3 planners x 30 trials) is swept into
-``OUT/corrected/`` under the corrected profile and into ``OUT/<switch>/`` once for each switch of
-:mod:`pipeline.fidelity` flipped alone to the original's value, with the project's own sweeper
-(manifest, resume after an interruption, failures recorded). The ``original`` baseline is the
-same 540 trials of ``results/paper_original`` (same seeds and configs). The corrected baseline is
-run here rather than taken from ``results/paper`` so that every run of the ablation comes from
-the same code.
+``OUT/<switch>/`` once for each switch of :mod:`pipeline.fidelity` flipped alone from the
+corrected profile to the original's value, with the project's own sweeper (manifest, resume
+after an interruption, failures recorded). The baselines are the same 540 trials of
+``results/paper`` (corrected) and ``results/paper_original`` (original): same seeds, same
+configs; the report checks that they come from the same code as the runs (``--switch corrected``
+runs the corrected baseline here as well).
 
 Usage::
 
@@ -52,16 +52,20 @@ def sweep_command(switch: str, out: Path, jobs: int) -> list[str]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line (see the module docstring)."""
     switches = list(runs())
+    default = list(flip_overrides())
     parser = argparse.ArgumentParser(prog="python -m pipeline.ablation", description=__doc__)
     parser.add_argument("--out", type=Path, default=Path("results/ablation/runs"))
     parser.add_argument("--jobs", type=int, default=2, help="local workers per sweep")
     parser.add_argument(
-        "--switch", action="append", choices=switches, help="run only these (default: all)"
+        "--switch",
+        action="append",
+        choices=switches,
+        help="run only these (default: every switch; 'corrected' runs the baseline too)",
     )
     args = parser.parse_args(argv)
     if args.jobs < 1:
         parser.error(f"--jobs must be >= 1, got {args.jobs}")
-    chosen = args.switch or switches
+    chosen = args.switch or default
     started = time.perf_counter()
     for number, switch in enumerate(chosen, start=1):
         print(

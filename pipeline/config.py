@@ -520,7 +520,10 @@ def build_settings(
 
 #: Keys of other config blocks that a fidelity switch sets (a value there would be overwritten).
 _SET_BY_FIDELITY: dict[str, dict[str, str]] = {
-    "world": {"solid_obstacles": "fidelity.solid_obstacles"},
+    "world": {
+        "solid_obstacles": "fidelity.solid_obstacles",
+        "qp_box_margin": "fidelity.human_qp_box",
+    },
     "reachability": {
         "radius": "fidelity.radius",
         "power_iterations": "fidelity.power_iterations",
@@ -536,7 +539,16 @@ def _apply_fidelity(
     solver: SolverOptions,
 ) -> tuple[WorldParams, ReachabilityParams, SolverOptions]:
     """Route the switches that live in the world, the reachability and the solver (S12)."""
-    world = dataclasses.replace(world, solid_obstacles=fidelity.solid_obstacles)
+    margins = {
+        "world": world.human_radius,
+        "original": fidelity.original_qp_box_margin,
+        "none": None,
+    }
+    world = dataclasses.replace(
+        world,
+        solid_obstacles=fidelity.solid_obstacles,
+        qp_box_margin=margins[fidelity.human_qp_box],
+    )
     reachability = dataclasses.replace(
         reachability,
         radius=fidelity.radius,

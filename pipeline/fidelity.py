@@ -24,6 +24,7 @@ import numpy as np
 
 #: The allowed values of each two-way switch: (corrected, original).
 CHOICES: dict[str, tuple[str, str]] = {
+    "human_qp_box": ("world", "original"),
     "dataset_rule": ("fixed", "original"),
     "robot_execution": ("planned", "original"),
     "infeasible_fallback": ("stop", "infeasible_control"),
@@ -37,6 +38,9 @@ CHOICES: dict[str, tuple[str, str]] = {
     "ipopt_options": ("spec", "original"),
     "collision_judging": ("substeps", "original"),
 }
+
+#: Values a switch accepts besides its corrected and original ones.
+EXTRA_CHOICES: dict[str, tuple[str, ...]] = {"human_qp_box": ("none",)}
 
 #: The boolean switches and their corrected value.
 BOOLEAN_SWITCHES: dict[str, bool] = {"solid_obstacles": True}
@@ -54,6 +58,14 @@ class FidelityParams:
     solid_obstacles: bool = True
     """S11.1, ORIGINAL 2.4: the obstacle and walls are solid in the pymunk world (True), or the
     human passes through them and is clipped into the box after every step (False)."""
+    human_qp_box: str = "world"
+    """ORIGINAL 2.3 (a fix of S2.3, docs/fidelity.md): the human's QP keeps its planned positions
+    in the box it lives in: ``world`` = the box shrunk by the human's radius (what the solid
+    world lets it reach); ``original`` = the box shrunk by ``original_qp_box_margin``, the
+    original's bounds; ``none`` = no bound, S2.3 as written and the committed results before
+    this fix (with solid walls the human then rebounds off a wall it planned through)."""
+    original_qp_box_margin: float = 1e-6
+    """ORIGINAL 2.3: the original's bounds ``p_k in [-0.125 + 1e-6, 0.625 - 1e-6]``."""
     dataset_rule: str = "fixed"
     """S11.2, ORIGINAL 2.6: ``fixed`` = 3 rollouts x ``loop.dataset_steps``; ``original`` = each
     rollout ends in the goal cell (behaviours whose ``dataset_goal_stop`` is true) or after
@@ -125,8 +137,9 @@ class FidelityParams:
     """ORIGINAL 6.5: the options ``ipopt_options: original`` adds."""
 
     def __post_init__(self) -> None:
-        for key, allowed in CHOICES.items():
+        for key, pair in CHOICES.items():
             value = getattr(self, key)
+            allowed = (*pair, *EXTRA_CHOICES.get(key, ()))
             if value not in allowed:
                 raise ValueError(f"{key} must be one of {', '.join(allowed)}, got {value!r}")
         if self.dataset_max_steps < 1:
