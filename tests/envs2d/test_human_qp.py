@@ -146,3 +146,68 @@ def test_not_strictly_convex_raises(reference: Reference) -> None:
     )
     with pytest.raises(HumanQPError, match="not strictly convex"):
         solve_human_qp(weights, reference, (0.3, 0.0), (0, 0), (0.4, 0.0), MASS)
+
+
+def _generic_bounded_solution(
+    problem: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], n: int, lo: float, hi: float
+) -> tuple[np.ndarray, float]:
+    """SLSQP on the full formulation with ``lo <= p_k <= hi``: the solution and its cost."""
+    hessian, linear, constraints, rhs = problem
+
+    def cost(z: np.ndarray) -> float:
+        return float(z @ hessian @ z + 2 * linear @ z)
+
+    result = scipy.optimize.minimize(
+        cost,
+        np.zeros(3 * n),
+        jac=lambda z: 2 * hessian @ z + 2 * linear,
+        constraints=[
+            {"type": "eq", "fun": lambda z: constraints @ z - rhs, "jac": lambda z: constraints},
+            {"type": "ineq", "fun": lambda z: np.concatenate([z[:n] - lo, hi - z[:n]])},
+        ],
+        method="SLSQP",
+        options={"ftol": 1e-14, "maxiter": 1000},
+    )
+    assert result.success
+    return result.x, cost(result.x)
+
+
+@pytest.mark.parametrize("box", [(-0.125, 0.56), (0.32, 0.625)])
+def test_position_box_matches_generic_solver(
+    behaviours: dict[str, HumanBehaviour], policies: dict[str, Policy], box: tuple[float, float]
+) -> None:
+    """With bounds that bind (the plan wants to leave the box), the active-set solve equals a
+    generic constrained solver on the full formulation, and every planned position is inside."""
+    reference = reference_trajectory(policies["env1"], (0.36, 0.52))
+    weights = behaviours["away_robot"].weights()  # pushed away from the robot, toward the wall
+    p0, v0 = np.array([0.36, 0.52]), np.array([0.0, 0.3])
+    params = HumanQPParams(position_box=box)
+    free = solve_human_qp(weights, reference, p0, v0, (0.4, 0.0), MASS)
+    bounded = solve_human_qp(weights, reference, p0, v0, (0.4, 0.0), MASS, params)
+    assert free.positions.max() > box[1] or free.positions.min() < box[0]  # the box binds
+    lo, hi = box
+    assert bounded.positions.min() >= lo - 1e-12 and bounded.positions.max() <= hi + 1e-12
+    n = bounded.horizon
+    target = reference(STEP * np.arange(1, n + 1))
+    for axis in range(2):
+        _, problem = _full_qp(
+            weights, target[:, axis], p0[axis], v0[axis], 0.4 if axis == 0 else 0.0
+        )
+        generic, generic_cost = _generic_bounded_solution(problem, n, lo, hi)
+        exact = np.concatenate(
+            [bounded.positions[:, axis], bounded.velocities[:, axis], bounded.controls[:, axis]]
+        )
+        hessian, linear = problem[0], problem[1]
+        assert exact @ hessian @ exact + 2 * linear @ exact <= generic_cost + 1e-10
+        np.testing.assert_allclose(bounded.positions[:, axis], generic[:n], atol=1e-5)
+    assert bounded.velocities[-1] == pytest.approx([0.0, 0.0], abs=1e-12)
+
+
+def test_position_box_that_does_not_bind_changes_nothing(
+    behaviours: dict[str, HumanBehaviour], reference: Reference
+) -> None:
+    weights = behaviours["indep"].weights()
+    args = (weights, reference, (0.31, 0.01), (0.05, -0.02), (0.4, 0.0), MASS)
+    free = solve_human_qp(*args)
+    bounded = solve_human_qp(*args, HumanQPParams(position_box=(-0.125, 0.625)))
+    np.testing.assert_array_equal(free.controls, bounded.controls)

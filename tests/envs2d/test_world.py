@@ -227,3 +227,48 @@ def test_params_validation() -> None:
         WorldParams(substeps_per_step=50)
     with pytest.raises(ValueError, match="human_radius"):
         WorldParams(human_radius=0.06)
+
+
+def test_unbounded_plan_rebounds_off_the_top_wall() -> None:
+    """The bug behind H-Away-R's slow trials (docs/fidelity.md): a human near the top wall whose
+    QP plans through it (no box, S2.3 as written) is stopped by the solid wall and then thrown
+    back down by the rest of its open-loop controls; with the box it stays near its goal."""
+    import dataclasses
+
+    from envs2d.behaviour import load_behaviour
+    from envs2d.environment import load_environment
+    from envs2d.grid import Grid
+    from envs2d.world import World, WorldParams
+
+    grid = Grid(WorldParams().grid)
+    env = load_environment(
+        {
+            "name": "e",
+            "obstacle": {"ix": [6, 13], "iy": [3, 7]},
+            "human_start": [0.3, 0.0],
+            "human_goal_cell": [8, 12],
+        },
+        "test",
+        grid,
+    )
+    away = load_behaviour(
+        {
+            "name": "away",
+            "label": "A",
+            "terms": [
+                {"kind": "tracking", "weight": 1.0},
+                {"kind": "control_effort", "weight": 1e-4},
+                {"kind": "robot_distance", "weight": -0.1},
+            ],
+        },
+        "test",
+    )
+    drops = {}
+    for margin in (None, 0.01):
+        params = dataclasses.replace(WorldParams(), noise_sigma=0.0, qp_box_margin=margin)
+        world = World(env, away, np.random.default_rng(0), params)
+        world.reset((0.299, 0.606), (0.022, 0.014), (0.4, 0.0), (0.0, 0.0))
+        trajectory = world.step(np.zeros(2))
+        drops[margin] = 0.606 - trajectory.human_position[-1, 1]
+    assert drops[None] > 0.15  # thrown 15+ cm down, away from its goal (y = 0.5), in 1 s
+    assert drops[0.01] < 0.1  # settles toward its goal region only
