@@ -1,0 +1,319 @@
+"""The fidelity ablation's summaries and report (docs/fidelity.md).
+
+Two steps, both pure functions of their inputs plus file I/O:
+
+* ``summarise RUNS SUMMARIES``: one per-trial table (the columns of a report's ``trials.csv``)
+  per run directory under ``RUNS`` (one per switch, written by ``python -m pipeline.ablation``).
+  Only these summaries are committed; the runs' full records are not (docs/fidelity.md gives
+  their size).
+* ``report DIR --corrected RECORDS --original RECORDS``: compares every run with the corrected
+  baseline and the original, trial by trial (paired by env, behaviour, planner, trial), on the
+  cells of the ablation grid (env1, env2); writes ``DIR/report/``: ``REPORT.md``,
+  ``itr_by_profile.csv`` (mean #Itr of every profile per cell and planner),
+  ``attribution.csv`` (each profile against corrected: per cell and pooled, with paired
+  signed-rank tests), ``claims.csv`` (the paper's claims under every profile) and
+  ``fig_ablation.png``.
+
+Usage::
+
+    python -m analysis.ablation summarise results/ablation/runs results/ablation/summaries
+    python -m analysis.ablation report results/ablation \\
+        --corrected results/paper/records --original results/paper_original/records
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+from analysis.claims import evaluate_claims  # noqa: E402
+from analysis.collect import InputError, gather, trials_frame, write_trials_csv  # noqa: E402
+from analysis.compare import POOLED, compare_runs, load_run  # noqa: E402
+from analysis.stats import pooled_tests  # noqa: E402
+from analysis.tables import human_label, order_planners, planner_label  # noqa: E402
+
+#: The names of the two baselines in every table.
+CORRECTED, ORIGINAL = "corrected", "original"
+#: Metrics of the attribution table.
+METRICS = ("n_itr", "n_safe_collisions", "plan_time_mean")
+#: The cells where the original and the corrected reproduction disagreed (the issue's question).
+AWAY = "away_robot"
+
+__all__ = ["CORRECTED", "ORIGINAL", "build_report", "main", "summarise"]
+
+
+def summarise(runs: Path, summaries: Path) -> list[Path]:
+    """Write ``summaries/<run>.csv`` for every run directory under ``runs`` (I/O)."""
+    if not runs.is_dir():
+        raise InputError(f"{runs} is not a directory")
+    written = []
+    for run in sorted(p for p in runs.iterdir() if p.is_dir()):
+        frame = trials_frame(gather(run, exclude=[run / "report"]))
+        summaries.mkdir(parents=True, exist_ok=True)
+        written.append(write_trials_csv(frame, summaries / f"{run.name}.csv"))
+    if not written:
+        raise InputError(f"{runs} holds no run directory")
+    return written
+
+
+def _subset(trials: pd.DataFrame, envs: Sequence[str]) -> pd.DataFrame:
+    return trials[trials["env"].isin(list(envs))].reset_index(drop=True)
+
+
+def _commits(trials: pd.DataFrame) -> list[str]:
+    if "git_commit" not in trials:
+        return []
+    return sorted({str(c)[:7] for c in trials["git_commit"].dropna()})
+
+
+def build_report(
+    profiles: dict[str, pd.DataFrame], expected_trials: int
+) -> dict[str, pd.DataFrame]:
+    """All tables of the report (pure).
+
+    Parameters
+    ----------
+    profiles
+        Name -> ok trials of that profile on the ablation grid; must contain
+        :data:`CORRECTED`.
+    expected_trials
+        Trials a complete run has (540).
+
+    Returns
+    -------
+    dict
+        ``itr`` (mean #Itr per cell, planner and profile), ``attribution`` (every profile vs
+        corrected, :func:`analysis.compare.compare_runs` rows with a ``profile`` column),
+        ``claims`` (claim checks per profile), ``completeness`` (trials and commits per profile).
+    """
+    corrected = profiles[CORRECTED]
+    means = []
+    for name, trials in profiles.items():
+        cell = trials.groupby(["env", "human", "planner"])["n_itr"].mean().rename(name)
+        means.append(cell)
+    itr = pd.concat(means, axis=1).reset_index()
+    attribution = []
+    for name, trials in profiles.items():
+        if name == CORRECTED:
+            continue
+        table = compare_runs(corrected, trials, METRICS)
+        table.insert(0, "profile", name)
+        attribution.append(table)
+    claims = []
+    for name, trials in profiles.items():
+        planners = order_planners(trials["planner"].unique())
+        pooled = pooled_tests(trials, planners)
+        for check in evaluate_claims(pooled, trials, planners):
+            row = {"profile": name, **check.__dict__}
+            claims.append(row)
+    completeness = pd.DataFrame(
+        [
+            {
+                "profile": name,
+                "ok_trials": len(trials),
+                "expected": expected_trials,
+                "commits": " ".join(_commits(trials)),
+            }
+            for name, trials in profiles.items()
+        ]
+    )
+    return {
+        "itr": itr,
+        "attribution": pd.concat(attribution, ignore_index=True) if attribution else pd.DataFrame(),
+        "claims": pd.DataFrame(claims),
+        "completeness": completeness,
+    }
+
+
+def _p(p: float) -> str:
+    if not np.isfinite(p):
+        return "-"
+    return f"{p:.0e}" if p < 0.001 else f"{p:.3f}"
+
+
+def _itr_markdown(itr: pd.DataFrame, names: Sequence[str]) -> str:
+    header = "| cell | planner | " + " | ".join(names) + " |"
+    lines = [header, "|" + "---|" * (len(names) + 2)]
+    for row in itr.itertuples(index=False):
+        values = [getattr(row, n) if hasattr(row, n) else np.nan for n in names]
+        cells = " | ".join("-" if not np.isfinite(v) else f"{v:.1f}" for v in values)
+        lines.append(
+            f"| {row.env} {human_label(str(row.human))} | {planner_label(str(row.planner))} "
+            f"| {cells} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _attribution_markdown(attribution: pd.DataFrame, names: Sequence[str]) -> str:
+    """Per profile: the change of mean #Itr in the H-Away-R cells and pooled, with p."""
+    itr = attribution[attribution["metric"] == "n_itr"]
+    planners = order_planners(itr["planner"].unique())
+    columns = [
+        (env, planner) for env in ("env1", "env2", POOLED) for planner in planners
+    ]
+    head = ["profile"] + [
+        f"{'all cells' if env == POOLED else env + ' H-Away-R'} {planner_label(planner)}"
+        for env, planner in columns
+    ]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for name in names:
+        rows = itr[itr["profile"] == name]
+        cells = []
+        for env, planner in columns:
+            human = POOLED if env == POOLED else AWAY
+            match = rows[(rows["env"] == env) & (rows["human"] == human) & (rows["planner"] == planner)]
+            if match.empty:
+                cells.append("-")
+                continue
+            r = match.iloc[0]
+            cells.append(f"{r['difference']:+.1f} (p {_p(float(r['p_value']))})")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _claims_markdown(claims: pd.DataFrame, names: Sequence[str]) -> str:
+    ids = sorted(claims["claim_id"].unique())
+    verdicts = claims.groupby(["profile", "claim_id"])["claim_verdict"].first()
+    head = ["profile", *[f"claim ({i})" for i in ids]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    base = {i: verdicts.get((CORRECTED, i)) for i in ids}
+    for name in names:
+        cells = []
+        for i in ids:
+            verdict = verdicts.get((name, i), "-")
+            mark = " **(changed)**" if name != CORRECTED and verdict != base[i] else ""
+            cells.append(f"{verdict}{mark}")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    legend = "; ".join(
+        f"({i}) {claims[claims['claim_id'] == i]['claim'].iloc[0]}" for i in ids
+    )
+    return "\n".join(lines) + f"\n\nClaims: {legend}.\n"
+
+
+def _figure(attribution: pd.DataFrame, names: Sequence[str], path: Path) -> Path:
+    itr = attribution[(attribution["metric"] == "n_itr") & (attribution["human"] == AWAY)]
+    planners = order_planners(itr["planner"].unique())
+    fig, axes = plt.subplots(1, 2, figsize=(12, 0.35 * len(names) + 1.8), sharey=True)
+    for ax, env in zip(axes, ("env1", "env2"), strict=True):
+        width = 0.8 / max(len(planners), 1)
+        for k, planner in enumerate(planners):
+            values = []
+            for name in names:
+                row = itr[(itr["profile"] == name) & (itr["env"] == env) & (itr["planner"] == planner)]
+                values.append(float(row["difference"].iloc[0]) if not row.empty else np.nan)
+            y = np.arange(len(names)) + (k - (len(planners) - 1) / 2) * width
+            ax.barh(y, values, height=width, label=planner_label(planner))
+        ax.axvline(0.0, color="0.3", lw=0.8)
+        ax.set_yticks(np.arange(len(names)), names)
+        ax.invert_yaxis()
+        ax.set_title(f"{env} H-Away-R: change of mean #Itr against corrected")
+        ax.set_xlabel("mean #Itr (profile) - mean #Itr (corrected), 30 paired trials")
+        ax.grid(axis="x", alpha=0.3)
+    axes[1].legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def write_report(
+    out: Path, tables: dict[str, pd.DataFrame], sources: dict[str, str], envs: Sequence[str]
+) -> Path:
+    """Write the report's files (I/O); returns the path of ``REPORT.md``."""
+    out.mkdir(parents=True, exist_ok=True)
+    names = list(sources)
+    tables["itr"].to_csv(out / "itr_by_profile.csv", index=False, float_format="%.6g")
+    tables["attribution"].to_csv(out / "attribution.csv", index=False, float_format="%.10g")
+    tables["claims"].to_csv(out / "claims.csv", index=False, float_format="%.10g")
+    tables["completeness"].to_csv(out / "completeness.csv", index=False)
+    _figure(tables["attribution"], [n for n in names if n != CORRECTED], out / "fig_ablation.png")
+    complete = tables["completeness"]
+    lines = [
+        "# Fidelity ablation",
+        "",
+        f"Grid: {', '.join(envs)} x 3 behaviours x 3 planners x 30 trials per profile; every "
+        "profile is the corrected one with one switch flipped to the original's behaviour "
+        "(docs/fidelity.md), except `original` (every switch). Trials are paired by (env, "
+        "behaviour, planner, trial): the same seed under both profiles. Tests: two-sided "
+        "Wilcoxon signed-rank, zero_method='wilcox' (analysis.stats); with 30 pairs per cell.",
+        "",
+        "## Sources",
+        "",
+        "| profile | source | ok trials | code commit |",
+        "|---|---|---|---|",
+    ]
+    for row in complete.itertuples(index=False):
+        lines.append(
+            f"| {row.profile} | `{sources[row.profile]}` | {row.ok_trials} / {row.expected} "
+            f"| {row.commits} |"
+        )
+    lines += [
+        "",
+        "## Change of mean #Itr against corrected (H-Away-R cells and all cells pooled)",
+        "",
+        "Each entry: mean #Itr under the profile minus under corrected, and the p-value of the "
+        "paired test.",
+        "",
+        _attribution_markdown(tables["attribution"], [n for n in names if n != CORRECTED]),
+        "![change of #Itr per switch](fig_ablation.png)",
+        "",
+        "## Mean #Itr per cell and profile",
+        "",
+        _itr_markdown(tables["itr"], names),
+        "## The paper's claims under every profile (ablation grid only)",
+        "",
+        _claims_markdown(tables["claims"], names),
+        "All numbers per cell, metric (#Itr, #SafeColl, PlanTime) and profile, with every test, "
+        "are in `attribution.csv`.",
+        "",
+    ]
+    path = out / "REPORT.md"
+    path.write_text("\n".join(lines))
+    return path
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Command line (see the module docstring)."""
+    parser = argparse.ArgumentParser(prog="python -m analysis.ablation", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("summarise", help="per-trial tables of the runs")
+    s.add_argument("runs", type=Path)
+    s.add_argument("summaries", type=Path)
+    r = sub.add_parser("report", help="the ablation report")
+    r.add_argument("directory", type=Path, help="holds summaries/; the report goes to report/")
+    r.add_argument("--corrected", type=Path, required=True)
+    r.add_argument("--original", type=Path, required=True)
+    r.add_argument("--envs", default="env1,env2")
+    r.add_argument("--trials", type=int, default=540, help="trials of a complete run")
+    args = parser.parse_args(argv)
+    try:
+        if args.command == "summarise":
+            for path in summarise(args.runs, args.summaries):
+                print(f"wrote {path}")
+            return 0
+        envs = args.envs.split(",")
+        sources = {CORRECTED: str(args.corrected), ORIGINAL: str(args.original)}
+        summaries = args.directory / "summaries"
+        for path in sorted(summaries.glob("*.csv")):
+            sources[path.stem] = str(path)
+        profiles = {name: _subset(load_run(Path(src)), envs) for name, src in sources.items()}
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    tables = build_report(profiles, args.trials)
+    path = write_report(args.directory / "report", tables, sources, envs)
+    print(f"wrote {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
