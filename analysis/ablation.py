@@ -31,15 +31,15 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pandas as pd  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pandas as pd
 
-from analysis.claims import evaluate_claims  # noqa: E402
-from analysis.collect import InputError, gather, trials_frame, write_trials_csv  # noqa: E402
-from analysis.compare import POOLED, compare_runs, load_run  # noqa: E402
-from analysis.stats import pooled_tests  # noqa: E402
-from analysis.tables import human_label, order_planners, planner_label  # noqa: E402
+from analysis.claims import evaluate_claims
+from analysis.collect import InputError, gather, trials_frame, write_trials_csv
+from analysis.compare import POOLED, compare_runs, load_run
+from analysis.stats import pooled_tests
+from analysis.tables import human_label, order_planners, planner_label
 
 #: The names of the two baselines in every table.
 CORRECTED, ORIGINAL = "corrected", "original"
@@ -157,9 +157,7 @@ def _attribution_markdown(attribution: pd.DataFrame, names: Sequence[str]) -> st
     """Per profile: the change of mean #Itr in the H-Away-R cells and pooled, with p."""
     itr = attribution[attribution["metric"] == "n_itr"]
     planners = order_planners(itr["planner"].unique())
-    columns = [
-        (env, planner) for env in ("env1", "env2", POOLED) for planner in planners
-    ]
+    columns = [(env, planner) for env in ("env1", "env2", POOLED) for planner in planners]
     head = ["profile"] + [
         f"{'all cells' if env == POOLED else env + ' H-Away-R'} {planner_label(planner)}"
         for env, planner in columns
@@ -170,7 +168,9 @@ def _attribution_markdown(attribution: pd.DataFrame, names: Sequence[str]) -> st
         cells = []
         for env, planner in columns:
             human = POOLED if env == POOLED else AWAY
-            match = rows[(rows["env"] == env) & (rows["human"] == human) & (rows["planner"] == planner)]
+            match = rows[
+                (rows["env"] == env) & (rows["human"] == human) & (rows["planner"] == planner)
+            ]
             if match.empty:
                 cells.append("-")
                 continue
@@ -193,9 +193,7 @@ def _claims_markdown(claims: pd.DataFrame, names: Sequence[str]) -> str:
             mark = " **(changed)**" if name != CORRECTED and verdict != base[i] else ""
             cells.append(f"{verdict}{mark}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    legend = "; ".join(
-        f"({i}) {claims[claims['claim_id'] == i]['claim'].iloc[0]}" for i in ids
-    )
+    legend = "; ".join(f"({i}) {claims[claims['claim_id'] == i]['claim'].iloc[0]}" for i in ids)
     return "\n".join(lines) + f"\n\nClaims: {legend}.\n"
 
 
@@ -208,7 +206,9 @@ def _figure(attribution: pd.DataFrame, names: Sequence[str], path: Path) -> Path
         for k, planner in enumerate(planners):
             values = []
             for name in names:
-                row = itr[(itr["profile"] == name) & (itr["env"] == env) & (itr["planner"] == planner)]
+                row = itr[
+                    (itr["profile"] == name) & (itr["env"] == env) & (itr["planner"] == planner)
+                ]
                 values.append(float(row["difference"].iloc[0]) if not row.empty else np.nan)
             y = np.arange(len(names)) + (k - (len(planners) - 1) / 2) * width
             ax.barh(y, values, height=width, label=planner_label(planner))

@@ -24,7 +24,7 @@ import numpy as np
 
 #: The allowed values of each two-way switch: (corrected, original).
 CHOICES: dict[str, tuple[str, str]] = {
-    "human_qp_box": ("world", "original"),
+    "human_qp_box": ("none", "original"),
     "dataset_rule": ("fixed", "original"),
     "robot_execution": ("planned", "original"),
     "infeasible_fallback": ("stop", "infeasible_control"),
@@ -40,7 +40,7 @@ CHOICES: dict[str, tuple[str, str]] = {
 }
 
 #: Values a switch accepts besides its corrected and original ones.
-EXTRA_CHOICES: dict[str, tuple[str, ...]] = {"human_qp_box": ("none",)}
+EXTRA_CHOICES: dict[str, tuple[str, ...]] = {"human_qp_box": ("world",)}
 
 #: The boolean switches and their corrected value.
 BOOLEAN_SWITCHES: dict[str, bool] = {"solid_obstacles": True}
@@ -58,12 +58,13 @@ class FidelityParams:
     solid_obstacles: bool = True
     """S11.1, ORIGINAL 2.4: the obstacle and walls are solid in the pymunk world (True), or the
     human passes through them and is clipped into the box after every step (False)."""
-    human_qp_box: str = "world"
-    """ORIGINAL 2.3 (a fix of S2.3, docs/fidelity.md): the human's QP keeps its planned positions
-    in the box it lives in: ``world`` = the box shrunk by the human's radius (what the solid
-    world lets it reach); ``original`` = the box shrunk by ``original_qp_box_margin``, the
-    original's bounds; ``none`` = no bound, S2.3 as written and the committed results before
-    this fix (with solid walls the human then rebounds off a wall it planned through)."""
+    human_qp_box: str = "none"
+    """ORIGINAL 2.3: bounds on the human QP's planned positions. ``none`` = S2.3 as written, no
+    bound; with the solid walls of S2.4 a plan through a wall is stopped by it and the rest of the
+    open-loop controls throw the human back (docs/fidelity.md, "Why H-Away-R differs").
+    ``original`` = the original's box, shrunk by ``original_qp_box_margin``; ``world`` = the box
+    shrunk by the human's radius, where the solid world lets the human's centre go (the remedy
+    docs/fidelity.md recommends)."""
     original_qp_box_margin: float = 1e-6
     """ORIGINAL 2.3: the original's bounds ``p_k in [-0.125 + 1e-6, 0.625 - 1e-6]``."""
     dataset_rule: str = "fixed"

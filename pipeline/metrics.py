@@ -113,7 +113,7 @@ def judge_step_original(
     duration: float,
     collision_distance: float,
     impact: SafetyParams,
-) -> CollisionEvent | None:
+) -> Collision | None:
     """Judge a step the original's way (ORIGINAL 8.1, S11.6; ``fidelity.collision_judging``).
 
     Only the step's end states are used (index 0 and -1 of the ``(S + 1, 2)`` arrays): each
@@ -124,7 +124,7 @@ def judge_step_original(
 
     Returns
     -------
-    CollisionEvent or None
+    Collision or None
         None without a colliding sample; ``max_impact_potential`` and ``max_relative_speed`` are
         over the colliding samples, ``safe`` follows the original's window rule.
     """
@@ -143,7 +143,7 @@ def judge_step_original(
     )
     relative = np.linalg.norm(v_r - v_h, axis=1)
     times = np.linspace(0.0, duration, distance.shape[0])
-    return CollisionEvent(
+    return Collision(
         n_substeps=int(colliding.sum()),
         first_time=float(times[colliding][0]),
         min_distance=float(distance[colliding].min()),

@@ -768,7 +768,7 @@ class Planner:
         return self._violations(np.asarray(x, dtype=float), parameters)
 
     def _violations(self, x: np.ndarray, parameters: ca.DM) -> tuple[tuple[str, ...], float]:
-        """Re-evaluate every named constraint (S6.1) at ``x``; names of those off by more than the tol.
+        """Re-evaluate every named constraint (S6.1) at ``x``; the names of those off by > tol.
 
         In the original formulation the control bounds are rows of the NLP already."""
         tol = self.spec.solver.feasibility_tol

@@ -33,7 +33,7 @@ from pipeline.gp import (
     fit_hyperparameters,
     fit_hyperparameters_gpy,
 )
-from pipeline.metrics import CollisionEvent, judge_step, judge_step_original
+from pipeline.metrics import judge_step, judge_step_original
 from pipeline.planner import Planner, PlannerSpec, RecedingHorizon, rollout
 from pipeline.provenance import utc_now
 from pipeline.seeds import trial_generators, trial_seed
@@ -199,7 +199,7 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
         time_axis = trajectory.time
 
         # S7.2d: judge the transition (S8) and check the one-step prediction.
-        event: CollisionEvent | None
+        event: records.Collision | None
         if fidelity.is_original("collision_judging"):
             event = judge_step_original(
                 trajectory.human_position,
