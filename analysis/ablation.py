@@ -281,6 +281,68 @@ def write_report(
     return path
 
 
+def _obstacle(config: dict) -> tuple[float, float, float, float] | None:
+    """The obstacle's area (x0, x1, y0, y1) from a record's config (cell edges, S1.2)."""
+    try:
+        grid = config["world"]["grid"]
+        ix, iy = config["env"]["obstacle"]["ix"], config["env"]["obstacle"]["iy"]
+    except (KeyError, TypeError):
+        return None
+    first, last, n = grid["first_centre"], grid["last_centre"], grid["n_cells"]
+    half = (last - first) / (n - 1) / 2
+
+    def edge(i: int) -> float:
+        return first + i * 2 * half
+
+    return edge(ix[0]) - half, edge(ix[1]) + half, edge(iy[0]) - half, edge(iy[1]) + half
+
+
+def paths_figure(
+    runs: dict[str, Path], env: str, human: str, planner: str, trials: Sequence[int], path: Path
+) -> Path:
+    """Both agents' paths (1-s resolution, from the records' step states) of a few trials
+    under several profiles: one row per profile, one column per trial (I/O)."""
+    collections = {name: gather(root, exclude=[root / "report"]) for name, root in runs.items()}
+    fig, axes = plt.subplots(
+        len(runs), len(trials), figsize=(2.6 * len(trials), 2.7 * len(runs)), squeeze=False
+    )
+    for row, (name, collection) in enumerate(collections.items()):
+        by_key = {(k.env, k.human, k.planner, k.trial): r for k, r in collection.records.items()}
+        for col, trial in enumerate(trials):
+            ax = axes[row][col]
+            record = by_key.get((env, human, planner, trial))
+            ax.set_xlim(-0.13, 0.63)
+            ax.set_ylim(-0.13, 0.63)
+            ax.set_aspect("equal")
+            ax.tick_params(labelsize=6)
+            if record is None or record.summary is None:
+                ax.set_title(f"{name}: trial {trial} missing", fontsize=7)
+                continue
+            box = _obstacle(dict(record.config))
+            if box is not None:
+                x0, x1, y0, y1 = box
+                ax.add_patch(plt.Rectangle((x0, y0), x1 - x0, y1 - y0, color="0.85", lw=0))
+            human_path = np.array([s.human_position for s in record.steps])
+            robot_path = np.array([s.robot_position for s in record.steps])
+            ax.plot(human_path[:, 0], human_path[:, 1], ".-", color="tab:orange", lw=0.8, ms=2)
+            ax.plot(robot_path[:, 0], robot_path[:, 1], ".-", color="tab:blue", lw=1.2, ms=2)
+            goal = record.config.get("robot", {}).get("goal", (0.2, 0.5))
+            ax.plot(*goal, marker="*", color="tab:blue", ms=8)
+            ax.plot(0.3, 0.5, marker="o", color="tab:orange", ms=4)
+            n_itr = record.summary.n_itr
+            ax.set_title(f"{name}, trial {trial}: #Itr {n_itr}", fontsize=7)
+    fig.suptitle(
+        f"{env} / {human_label(human)} / {planner_label(planner)}: robot (blue) and human "
+        "(orange) at the start of every step; robot goal (star), human goal (dot), obstacle "
+        "(grey)",
+        fontsize=8,
+    )
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line (see the module docstring)."""
     parser = argparse.ArgumentParser(prog="python -m analysis.ablation", description=__doc__)
@@ -294,8 +356,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     r.add_argument("--original", type=Path, required=True)
     r.add_argument("--envs", default="env1,env2")
     r.add_argument("--trials", type=int, default=540, help="trials of a complete run")
+    f = sub.add_parser("paths", help="both agents' paths of some trials under several runs")
+    f.add_argument("--run", action="append", required=True, help="NAME=RECORDS_DIR")
+    f.add_argument("--cell", default="env2,away_robot,ca", help="ENV,HUMAN,PLANNER")
+    f.add_argument("--trial", type=int, action="append", required=True)
+    f.add_argument("--out", type=Path, required=True)
     args = parser.parse_args(argv)
     try:
+        if args.command == "paths":
+            runs = dict(item.split("=", 1) for item in args.run)
+            env, human, planner = args.cell.split(",")
+            out = paths_figure(
+                {k: Path(v) for k, v in runs.items()}, env, human, planner, args.trial, args.out
+            )
+            print(f"wrote {out}")
+            return 0
         if args.command == "summarise":
             for path in summarise(args.runs, args.summaries):
                 print(f"wrote {path}")
