@@ -58,11 +58,40 @@ reproduce: $(STAMP) ## The whole study: 1350 trials on local workers, then the a
 	$(PY) -m analysis.compact $(RESULTS)/paper $(RESULTS)/paper/records --force --margin $(CONTACT_MARGIN)
 	$(MAKE) --no-print-directory report
 
+.PHONY: reproduce-original
+reproduce-original: $(STAMP) ## The whole grid under the original's behaviour (fidelity=original, results/paper_original/)
+	$(PY) -m pipeline.run -m experiment=paper fidelity=original results_dir=$(RESULTS)/paper_original hydra.launcher.n_jobs=$(JOBS)
+	$(PY) -m analysis.compact $(RESULTS)/paper_original $(RESULTS)/paper_original/records --force --margin $(CONTACT_MARGIN)
+	$(MAKE) --no-print-directory report
+
+# The ablation's runs whose compact records are committed (the others: per-trial summaries only).
+ABLATION_RECORDS := solid_obstacles human_qp_box
+
+.PHONY: ablation
+ablation: $(STAMP) ## Every fidelity switch flipped alone on env1+env2 (7560 trials), summaries and report (results/ablation/)
+	$(PY) -m pipeline.ablation --out $(RESULTS)/ablation/runs --jobs $(JOBS)
+	$(PY) -m analysis.ablation summarise $(RESULTS)/ablation/runs $(RESULTS)/ablation/summaries
+	for run in $(ABLATION_RECORDS); do \
+	  $(PY) -m analysis.compact $(RESULTS)/ablation/runs/$$run $(RESULTS)/ablation/records/$$run --force --margin $(CONTACT_MARGIN) || exit 1; \
+	done
+	$(MAKE) --no-print-directory report
+
 .PHONY: report
-report: $(STAMP) ## Rebuild results/paper/report/ from the committed compact records (no simulation)
+report: $(STAMP) ## Rebuild every committed report from the committed records (no simulation)
 	$(PY) -m analysis $(RESULTS)/paper/records --out $(RESULTS)/paper/report
 	$(PY) -m analysis.audit $(RESULTS)/paper/records --out $(RESULTS)/paper/report
 	$(PY) -m analysis.check_report $(RESULTS)/paper/records $(RESULTS)/paper/report
+	@if [ -d $(RESULTS)/paper_original/records ]; then \
+	  $(PY) -m analysis $(RESULTS)/paper_original/records --out $(RESULTS)/paper_original/report && \
+	  $(PY) -m analysis.check_report $(RESULTS)/paper_original/records $(RESULTS)/paper_original/report; \
+	fi
+	@if [ -d $(RESULTS)/ablation/summaries ]; then \
+	  $(PY) -m analysis.ablation report $(RESULTS)/ablation --corrected $(RESULTS)/paper/records --original $(RESULTS)/paper_original/records && \
+	  $(PY) -m analysis.ablation paths --cell env2,away_robot,ca --trial 0 --trial 2 --trial 4 --trial 5 --trial 8 \
+	    --run corrected=$(RESULTS)/paper/records --run human_qp_box=$(RESULTS)/ablation/records/human_qp_box \
+	    --run solid_obstacles=$(RESULTS)/ablation/records/solid_obstacles --run original=$(RESULTS)/paper_original/records \
+	    --out $(RESULTS)/ablation/report/fig_away_paths.png; \
+	fi
 
 .PHONY: smoke
 smoke: $(STAMP) ## A small sweep (18 trials) and its analysis (results/smoke/)
