@@ -45,6 +45,7 @@ from analysis.records import (
     NearContacts,
     RecordError,
     TrialKey,
+    judged_as_original,
     load_contacts,
     relative_path,
 )
@@ -184,6 +185,103 @@ def recompute_collisions(
     return events
 
 
+#: ORIGINAL 8.1: samples of the interpolated 1-s transition (both ends included).
+ORIGINAL_SAMPLES = 101
+
+
+def _hermite(
+    p0: np.ndarray, v0: np.ndarray, p1: np.ndarray, v1: np.ndarray, duration: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and velocities of the cubic Hermite spline through two states, sampled."""
+    s = np.linspace(0.0, 1.0, ORIGINAL_SAMPLES)[:, None]
+    basis = (2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2)
+    slope = (6 * s**2 - 6 * s, 3 * s**2 - 4 * s + 1, -6 * s**2 + 6 * s, 3 * s**2 - 2 * s)
+    terms = (p0, v0 * duration, p1, v1 * duration)
+    position = sum(b * t for b, t in zip(basis, terms, strict=True))
+    velocity = sum(d * t for d, t in zip(slope, terms, strict=True)) / duration
+    return np.asarray(position), np.asarray(velocity)
+
+
+def recompute_collisions_original(
+    key: TrialKey,
+    record: LoadedRecord,
+    contacts: NearContacts,
+    params: SafetyParameters,
+    threshold: float,
+    threshold_judged: float,
+) -> list[CollisionEvent]:
+    """Collision transitions by the original's rule (ORIGINAL 8.1; docs/fidelity.md).
+
+    Each step's two end states (its start, from the record; its end, the next step's start or,
+    for the last step, the kept last sub-step) are joined by a cubic Hermite spline per agent,
+    sampled at 101 instants. A collision is a sample closer than the collision distance; the
+    transition is unsafe if the impact potential exceeds the threshold at any sample of the
+    second. Written here independently of the trial's own code.
+
+    Raises
+    ------
+    ContactMarginError
+        If a step's end state was not kept (a compact form made without ``step_ends``).
+    """
+    duration = float(contacts.time[-1] - contacts.time[0])
+    last = contacts.time.shape[0] - 1
+    ends = {
+        int(k): i
+        for i, (k, j) in enumerate(zip(contacts.step, contacts.substep, strict=True))
+        if j == last
+    }
+    events = []
+    steps = record.steps
+    for index, step in enumerate(steps):
+        start = [step.human_position, step.human_velocity, step.robot_position, step.robot_velocity]
+        if index + 1 < len(steps):
+            following = steps[index + 1]
+            end = [
+                following.human_position,
+                following.human_velocity,
+                following.robot_position,
+                following.robot_velocity,
+            ]
+        elif index in ends:
+            i = ends[index]
+            end = [
+                contacts.human_position[i],
+                contacts.human_velocity[i],
+                contacts.robot_position[i],
+                contacts.robot_velocity[i],
+            ]
+        else:
+            raise ContactMarginError(
+                f"step {index}: its end state was not kept; the original's rule cannot be "
+                "recomputed (compact the records again)"
+            )
+        p_h, v_h = _hermite(start[0], start[1], end[0], end[1], duration)
+        p_r, v_r = _hermite(start[2], start[3], end[2], end[3], duration)
+        distance = np.linalg.norm(p_r - p_h, axis=1)
+        speed = np.linalg.norm(v_r - v_h, axis=1)
+        hits = np.flatnonzero(distance < params.collision_distance)
+        if hits.size == 0:
+            continue
+        window = float(np.max(params.impact_potential(speed)))
+        events.append(
+            CollisionEvent(
+                key=key,
+                step=index,
+                n_substeps=int(hits.size),
+                first_substep=int(hits[0]),
+                first_time=float(hits[0] * duration / (ORIGINAL_SAMPLES - 1)),
+                min_distance=float(np.min(distance[hits])),
+                max_relative_speed=float(np.max(speed[hits])),
+                max_impact_potential=float(np.max(params.impact_potential(speed[hits]))),
+                threshold=float(threshold),
+                safe=bool(window <= threshold),
+                threshold_judged=float(threshold_judged),
+                safe_judged=bool(window <= threshold_judged),
+            )
+        )
+    return events
+
+
 def _close(a: float, b: float, atol: float = IMPACT_ATOL) -> bool:
     return bool(np.isclose(a, b, rtol=IMPACT_RTOL, atol=atol, equal_nan=True))
 
@@ -307,7 +405,12 @@ def audit_record(
     params = safety_parameters(record.config)
     judged = record.omega_max_judged if record.omega_max_judged is not None else float("nan")
     threshold = judged if omega_max is None else omega_max
-    events = recompute_collisions(record.key, contacts, params, threshold, judged)
+    if judged_as_original(record.config):
+        events = recompute_collisions_original(
+            record.key, record, contacts, params, threshold, judged
+        )
+    else:
+        events = recompute_collisions(record.key, contacts, params, threshold, judged)
     disagreements = compare_with_record(record, events, contacts)
     if not np.isfinite(judged):
         disagreements.insert(

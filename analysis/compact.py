@@ -56,6 +56,7 @@ from analysis.records import (
     RecordError,
     RecordProblem,
     find_record_paths,
+    judged_as_original,
     load_record,
     near_contacts,
     parse_record,
@@ -514,7 +515,11 @@ def _read_source(root: Path, path: Path, margin: float) -> _Source:
                 f"{margin:g} m; the compact form could not show its collisions"
             )
         try:
-            contacts = near_contacts(records.read_trajectory(record.trajectory_path), margin)
+            contacts = near_contacts(
+                records.read_trajectory(record.trajectory_path),
+                margin,
+                step_ends=judged_as_original(record.config),
+            )
         except RecordError as exc:
             problem = exc.detail
     return _Source(record, relative_path(path, root), contacts, problem)

@@ -152,7 +152,9 @@ def parse_record(data: Any, path: Path) -> LoadedRecord:
     return LoadedRecord.of(records.TrialRecord.from_json(data, path), path)
 
 
-def near_contacts(trajectory: records.Trajectory, margin: float = math.inf) -> NearContacts:
+def near_contacts(
+    trajectory: records.Trajectory, margin: float = math.inf, step_ends: bool = False
+) -> NearContacts:
     """The judged sub-steps (1..S, S8) of a trajectory closer than ``margin``.
 
     Parameters
@@ -161,6 +163,10 @@ def near_contacts(trajectory: records.Trajectory, margin: float = math.inf) -> N
         The full sub-step trajectory.
     margin
         Keep sub-steps with ``||pR - pH|| < margin``; the default ``inf`` keeps them all.
+    step_ends
+        Also keep every step's last sub-step (index S), whatever its distance: the end state
+        that the original's judging rule interpolates to (``fidelity.collision_judging:
+        original``, docs/fidelity.md). Kept samples beyond the margin never collide.
 
     Returns
     -------
@@ -171,7 +177,10 @@ def near_contacts(trajectory: records.Trajectory, margin: float = math.inf) -> N
     distance = np.linalg.norm(
         trajectory.robot_position[:, judged] - trajectory.human_position[:, judged], axis=-1
     )
-    step, offset = np.nonzero(distance < margin)  # row-major: (step, sub-step) order
+    kept = distance < margin
+    if step_ends and kept.shape[1]:
+        kept[:, -1] = True
+    step, offset = np.nonzero(kept)  # row-major: (step, sub-step) order
     substep = offset + 1  # index into the (S + 1) sub-step axis
     if distance.shape[1]:
         step_min = distance.min(axis=1)
@@ -250,7 +259,17 @@ def load_contacts(record: LoadedRecord, margin: float = math.inf) -> NearContact
         return record.contacts
     if record.stored_in is not None:
         raise RecordError(record.trajectory_path, record.trajectory_problem or "is missing")
-    return near_contacts(records.read_trajectory(record.trajectory_path), margin)
+    trajectory = records.read_trajectory(record.trajectory_path)
+    return near_contacts(trajectory, margin, step_ends=judged_as_original(record.config))
+
+
+#: ``fidelity.collision_judging`` of a record judged the original's way (docs/fidelity.md).
+ORIGINAL_JUDGING = "original"
+
+
+def judged_as_original(config: Mapping[str, Any]) -> bool:
+    """Whether a record's collisions were judged by the original's rule (ORIGINAL 8.1)."""
+    return config_value(config, "fidelity.collision_judging") == ORIGINAL_JUDGING
 
 
 def load_manifest(root: Path) -> LoadedManifest | None:

@@ -201,11 +201,13 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
         # S7.2d: judge the transition (S8) and check the one-step prediction.
         event: records.Collision | None
         if fidelity.is_original("collision_judging"):
+            # The original interpolates between the states at the start and at the end of the
+            # step; the robot's start velocity is the one before the step's control.
             event = judge_step_original(
                 trajectory.human_position,
                 trajectory.human_velocity,
                 trajectory.robot_position,
-                trajectory.robot_velocity,
+                np.stack([v_r, trajectory.robot_velocity[-1]]),
                 float(trajectory.time[-1]),
                 settings.safety.collision_distance,
                 judge,
