@@ -200,7 +200,7 @@ def _claims_markdown(claims: pd.DataFrame, names: Sequence[str]) -> str:
 def _figure(attribution: pd.DataFrame, names: Sequence[str], path: Path) -> Path:
     itr = attribution[(attribution["metric"] == "n_itr") & (attribution["human"] == AWAY)]
     planners = order_planners(itr["planner"].unique())
-    fig, axes = plt.subplots(1, 2, figsize=(12, 0.35 * len(names) + 1.8), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 0.35 * len(names) + 2.2), sharey=True)
     for ax, env in zip(axes, ("env1", "env2"), strict=True):
         width = 0.8 / max(len(planners), 1)
         for k, planner in enumerate(planners):
@@ -213,13 +213,15 @@ def _figure(attribution: pd.DataFrame, names: Sequence[str], path: Path) -> Path
             y = np.arange(len(names)) + (k - (len(planners) - 1) / 2) * width
             ax.barh(y, values, height=width, label=planner_label(planner))
         ax.axvline(0.0, color="0.3", lw=0.8)
-        ax.set_yticks(np.arange(len(names)), names)
+        labels = [f"{n} (all switches)" if n == ORIGINAL else n for n in names]
+        ax.set_yticks(np.arange(len(names)), labels)
         ax.invert_yaxis()
         ax.set_title(f"{env} H-Away-R: change of mean #Itr against corrected")
         ax.set_xlabel("mean #Itr (profile) - mean #Itr (corrected), 30 paired trials")
         ax.grid(axis="x", alpha=0.3)
-    axes[1].legend(loc="lower right", fontsize=8)
-    fig.tight_layout()
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0.0, 0.06, 1.0, 1.0))
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
