@@ -22,7 +22,7 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import dataclasses  # noqa: E402
 import logging  # noqa: E402
 import sys  # noqa: E402
-from collections.abc import Callable, Mapping, Sequence  # noqa: E402
+from collections.abc import Callable, Mapping  # noqa: E402
 from typing import Any, cast  # noqa: E402
 
 import hydra  # noqa: E402
@@ -165,7 +165,9 @@ def short_error(error: BaseException) -> str | None:
     """
     if isinstance(error, ConfigError):
         return f"error: {error}"
-    if type(error).__name__ == "SweepConfigError":  # the sweeper's pre-flight (its own text)
+    # The sweeper's pre-flight error (its own text). Matched by name: Hydra's plugin discovery
+    # imports the sweeper module itself, so its class is not the one an import here would see.
+    if type(error).__name__ == "SweepConfigError":
         return f"error: {error}"
     if isinstance(error, OverrideParseException):
         return f"error: command line: cannot parse the override {error.override!r}: " + (
@@ -184,7 +186,7 @@ def short_error(error: BaseException) -> str | None:
     return None
 
 
-def cli(entry: Callable[[], Any] = main, argv: Sequence[str] | None = None) -> int:
+def cli(entry: Callable[[], Any] = main) -> int:
     """``python -m pipeline.run``: Hydra's entry point with config errors made short.
 
     Hydra prints an exception as a trimmed traceback (and chains the sweeper's pre-flight
@@ -194,8 +196,6 @@ def cli(entry: Callable[[], Any] = main, argv: Sequence[str] | None = None) -> i
     """
     user_full = os.environ.get("HYDRA_FULL_ERROR")
     os.environ["HYDRA_FULL_ERROR"] = "1"  # let the exception reach us instead of Hydra's printer
-    if argv is not None:
-        sys.argv = [sys.argv[0], *argv]
     try:
         entry()
     except Exception as error:
