@@ -13,6 +13,7 @@ defaults:
   - solver: ipopt
   - loop: default
   - fidelity: corrected                   # S11, S12: corrected (default) or original (docs/fidelity.md)
+  - codegen: default                      # how the NLP is evaluated: compiled and cached, or interpreted
   - _self_
   - experiment: null
   - override hydra/sweeper: trials        # pre-flight, manifest, resume, progress (S9)

@@ -26,6 +26,7 @@ from envs2d.environment import Environment, load_environment
 from envs2d.grid import Grid
 from envs2d.validation import Checker, ConfigError
 from envs2d.world import WorldParams
+from pipeline.codegen import CodegenOptions
 from pipeline.ellipsoids import ReachabilityParams
 from pipeline.fidelity import FidelityParams
 from pipeline.planner import PlannerSpec, RobotParams, SolverOptions
@@ -46,6 +47,9 @@ GROUPS = (
     "loop",
     "fidelity",
 )
+
+#: Config groups a config may leave out (their dataclass defaults apply).
+OPTIONAL_GROUPS = ("codegen",)
 
 PLANNER_KINDS = ("ca", "casi")
 
@@ -176,6 +180,8 @@ class TrialSettings:
     """The resolved config as plain data (written into the record)."""
     fidelity: FidelityParams = dataclasses.field(default_factory=FidelityParams)
     """The fidelity switches (S11, S12); those of the trial loop are read from here."""
+    codegen: CodegenOptions = dataclasses.field(default_factory=CodegenOptions)
+    """How the planner's NLP is evaluated (speed only; bookkeeping, not in the config hash)."""
 
     @property
     def judge(self) -> SafetyParams:
@@ -309,7 +315,7 @@ def group_sources(choices: Mapping[str, Any] | None, conf_dir: str = "conf") -> 
         The config directory as a user would name it.
     """
     out = {}
-    for group in GROUPS:
+    for group in (*GROUPS, *OPTIONAL_GROUPS):
         choice = None if choices is None else choices.get(group)
         out[group] = (
             f"{conf_dir}/{group}/{choice}.yaml{OVERRIDE_HINT}"
@@ -418,6 +424,9 @@ def build_settings(
                     src[group], f"{group}.{name}", config[group][name], f"is set by {switch}"
                 )
     world, reachability, solver = _apply_fidelity(fidelity, world, reachability, solver)
+    codegen = read_dataclass(
+        CodegenOptions, config.get("codegen", {}), src.get("codegen", top), "codegen"
+    )
 
     if (
         planner_config.safety == "casi"
@@ -515,6 +524,7 @@ def build_settings(
         results_dir=Path(str(config.get("results_dir", "results"))),
         config=dict(config),
         fidelity=fidelity,
+        codegen=codegen,
     )
 
 

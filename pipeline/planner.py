@@ -36,10 +36,16 @@ chosen for speed (measured on 72 closed-loop problems, see ``pipeline.bench``):
   does not move the human-free initial guess by a sixth of the control range.
 * The ellipsoid algebra of S4 (:func:`pipeline.ellipsoids.propagate`) is one SX function called
   from the MX graph (fewer MX nodes; the GP stays in MX, see :mod:`pipeline.gp_casadi`).
+
+How the functions are evaluated is a separate, speed-only choice (:mod:`pipeline.codegen`): the
+interpreted MX functions, or the same functions generated as C, compiled once and cached on disk
+(about half the PlanTime, bit-identical results). A planner starts interpreted and switches to
+the compiled library as soon as it exists (:attr:`Planner.compiled`).
 """
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -47,6 +53,7 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
+from pipeline.codegen import CodegenOptions, FunctionLibrary
 from pipeline.ellipsoids import (
     Ellipsoid,
     EllipsoidExpr,
@@ -57,6 +64,8 @@ from pipeline.ellipsoids import (
 )
 from pipeline.gp_casadi import CasadiGP
 from pipeline.safety import SafetyParams, ca_constraint, si_constraints, surrogate_constraints
+
+log = logging.getLogger(__name__)
 
 SafetyKind = Literal["ca", "casi"]
 #: Forms of the CASI surrogate given to IPOPT (PlannerSpec.surrogate_form).
@@ -73,6 +82,8 @@ DIM = 2
 _ELLIPSOID_SIZE = DIM + DIM * DIM
 #: Rows of the workspace constraint (paper (b)) and of the SI / surrogate constraints (S5).
 _N_BOX_ROWS = 2 * DIM
+#: Name of the IPOPT solver function (interpreted or compiled).
+_SOLVER_NAME = "safe_mpc"
 
 
 @dataclass(frozen=True)
@@ -325,6 +336,8 @@ class Planner:
     Parameters
     ----------
     spec : PlannerSpec
+    codegen : CodegenOptions, optional
+        Evaluate the NLP from a compiled library (:mod:`pipeline.codegen`); default: interpret.
 
     Notes
     -----
@@ -334,7 +347,7 @@ class Planner:
     :attr:`constraint_names` name the constraints of S5, S6.1, on which feasibility is judged.
     """
 
-    def __init__(self, spec: PlannerSpec) -> None:
+    def __init__(self, spec: PlannerSpec, codegen: CodegenOptions | None = None) -> None:
         started = time.perf_counter()
         self.spec = spec
         self.gp = CasadiGP(spec.gp_max_points)
@@ -430,7 +443,8 @@ class Planner:
             "record_time": True,
             "ipopt": dict(spec.solver.ipopt),
         }
-        self._solver = ca.nlpsol("safe_mpc", "ipopt", nlp, options)
+        self._solver_options = options
+        self._solver = ca.nlpsol(_SOLVER_NAME, "ipopt", nlp, options)
         self._g_function = ca.Function(
             "constraints", [decision, parameters], [ca.vertcat(*[c.expression for c in named])]
         )
@@ -464,7 +478,57 @@ class Planner:
                 "error_on_fail": False,
             },
         )
+        self.compiled = False
+        """The NLP is evaluated from the compiled library (:mod:`pipeline.codegen`)."""
+        self._library: FunctionLibrary | None = None
+        if codegen is not None and codegen.enabled:
+            self._library = FunctionLibrary(self.compilable_functions(), codegen)
+            self._adopt_compiled()
         self.build_time = time.perf_counter() - started
+
+    # ------------------------------------------------------------------ compiled evaluation
+
+    def compilable_functions(self) -> list[ca.Function]:
+        """What a compiled library holds: the NLP, every derivative IPOPT calls, our own."""
+        solver = self._solver
+        derivatives = [solver.get_function(name) for name in solver.get_function()]
+        return [
+            solver.oracle(),
+            *derivatives,
+            self._g_function,
+            self._objective_function,
+            self._ellipsoid_function,
+            self._first_step_function,
+        ]
+
+    def _adopt_compiled(self) -> None:
+        """Switch to the compiled library if it exists now (starts its build otherwise)."""
+        library = self._library
+        if library is None or not library.ready():
+            return
+        try:
+            solver = ca.nlpsol(_SOLVER_NAME, "ipopt", str(library.path), self._solver_options)
+            compiled = [
+                library.external(f.name())
+                for f in (
+                    self._g_function,
+                    self._objective_function,
+                    self._ellipsoid_function,
+                    self._first_step_function,
+                )
+            ]
+        except RuntimeError as error:  # an unloadable library: stay interpreted
+            log.warning("cannot load %s (%s); the NLP stays interpreted", library.path, error)
+            self._library = None
+            return
+        self._solver = solver
+        (
+            self._g_function,
+            self._objective_function,
+            self._ellipsoid_function,
+            self._first_step_function,
+        ) = compiled
+        self.compiled = True
 
     # ------------------------------------------------------------------ building blocks
 
@@ -692,6 +756,8 @@ class Planner:
         -------
         PlanResult
         """
+        if self._library is not None and not self.compiled:
+            self._adopt_compiled()  # a stat() until the background build has finished
         robot = self.spec.robot
         p_r = np.asarray(robot_position, dtype=float)
         v_r = np.asarray(robot_velocity, dtype=float)

@@ -23,6 +23,7 @@ from envs2d.grid import Grid
 from envs2d.mdp import Policy, solve_policy
 from envs2d.world import World
 from pipeline import record as rec
+from pipeline.codegen import CodegenOptions
 from pipeline.config import TrialSettings
 from pipeline.ellipsoids import Ellipsoid, contains
 from pipeline.fidelity import original_robot_step
@@ -60,11 +61,11 @@ class TrialOutcome:
 _PLANNERS: dict[str, Planner] = {}
 
 
-def planner_for(spec: PlannerSpec) -> Planner:
+def planner_for(spec: PlannerSpec, codegen: CodegenOptions | None = None) -> Planner:
     """The process-wide planner of ``spec``, built on first use (S6.1: build once, reuse)."""
-    key = repr(spec)
+    key = repr((spec, codegen))
     if key not in _PLANNERS:
-        _PLANNERS[key] = Planner(spec)
+        _PLANNERS[key] = Planner(spec, codegen)
     return _PLANNERS[key]
 
 
@@ -177,7 +178,8 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
             else planner_for(
                 dataclasses.replace(
                     settings.planner, gp_max_points=gp_settings.buffer_size(posterior.n_points)
-                )
+                ),
+                settings.codegen,
             )
         )
         result = step_planner.solve(p_r, v_r, p_h, step_planner.gp.pack(posterior))

@@ -32,10 +32,11 @@ from records.schema import (
 )
 
 BOOKKEEPING_KEYS = frozenset(
-    {"results_dir", "experiment_name", "hydra", "workers", "progress", "n_trials"}
+    {"results_dir", "experiment_name", "hydra", "workers", "progress", "n_trials", "codegen"}
 )
 """Top-level config keys that do not change what a trial computes (where it is written, how it
-is launched, how many trials the grid has): left out of the config hash."""
+is launched, how many trials the grid has, how the planner's NLP is evaluated): left out of the
+config hash."""
 
 RELATIVE_TOLERANCE = 1e-9
 """Summary means recomputed from the steps must agree to this relative tolerance."""
