@@ -54,6 +54,7 @@ CONTACT_MARGIN := 0.06
 
 .PHONY: reproduce
 reproduce: $(STAMP) ## The whole study: 1350 trials on local workers, then the analysis (results/paper/)
+	$(PY) -m pipeline.codegen build --jobs $(JOBS)
 	$(PY) -m pipeline.run -m experiment=paper results_dir=$(RESULTS)/paper hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/paper $(RESULTS)/paper/records --force --margin $(CONTACT_MARGIN)
 	$(MAKE) --no-print-directory report
@@ -103,9 +104,17 @@ smoke: $(STAMP) ## A small sweep (18 trials) and its analysis (results/smoke/)
 status: $(STAMP) ## Count the records of a sweep against its manifest (EXP=paper), also while it runs
 	$(PY) -m pipeline.status $(RESULTS)/$(or $(EXP),paper)
 
+.PHONY: nlp-cache
+nlp-cache: $(STAMP) ## Compile the planners' NLPs into the on-disk cache (once per machine, ~25 s each)
+	$(PY) -m pipeline.codegen build --jobs $(JOBS)
+
 .PHONY: bench
 bench: $(STAMP) ## Planner and trial benchmark: prints PlanTime, trial wall time, memory
-	$(PY) -m pipeline.bench
+	$(PY) -m pipeline.bench --jobs $(JOBS)
+
+.PHONY: bench-sweep
+bench-sweep: nlp-cache ## A fixed 90-trial sweep on 1 and 2 workers: trials/s, speed-up, overhead share
+	$(PY) -m pipeline.bench_sweep
 
 .PHONY: render
 render: $(STAMP) ## Draw every environment with its MDP policy and human rollouts (results/figures/)

@@ -4,6 +4,8 @@ Runs real trials (:func:`pipeline.trial.run_trial`, the same code a sweep runs) 
 over a spread of environments, behaviours and trial indices in THIS process, as a sweep worker
 would, and prints:
 
+* the compiled NLP libraries (:mod:`pipeline.codegen`): compiled first, if not cached, and
+  timed apart from everything else (``codegen.mode=off``: all interpreted);
 * per planner kind: NLP build time (every GP buffer size), first solve of the process,
   median / mean / p90 PlanTime (IPOPT wall time, CasADi ``t_wall_total``, S6.1) and iterations
   over all later solves, share of feasible solves;
@@ -11,6 +13,7 @@ would, and prints:
 * peak resident memory of the process.
 
 It measures; it asserts nothing. Thread counts are pinned to 1 (as in a sweep worker).
+Progress goes to stderr, one line per condition and planner; the figures to stdout.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from hydra import compose, initialize_config_dir  # noqa: E402
 from omegaconf import OmegaConf  # noqa: E402
 
 from pipeline import trial as trial_module  # noqa: E402
+from pipeline.codegen import compile_all, planner_libraries  # noqa: E402
 from pipeline.config import build_settings  # noqa: E402
 from pipeline.progress import progress_text  # noqa: E402
 from pipeline.provenance import environment_info  # noqa: E402
@@ -70,11 +74,25 @@ def _stats(values: list[float], scale: float = 1.0) -> str:
     )
 
 
+def _compile_progress(label: str, seconds: float | None) -> None:
+    if seconds is not None:
+        print(f"NLP library {label}: compiled in {seconds:.1f} s", file=sys.stderr, flush=True)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Run the benchmark and print its figures."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=5, help="trial indices per condition")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="compilers at once")
+    parser.add_argument("overrides", nargs="*", help="config overrides, e.g. codegen.mode=off")
     args = parser.parse_args(argv)
+
+    # Compiled NLP libraries first, timed apart (a no-op when they are cached).
+    tic = time.perf_counter()
+    libraries = planner_libraries(args.overrides)
+    compiled = compile_all(libraries, args.jobs, _compile_progress)
+    compile_wall = time.perf_counter() - tic
+    n_compiled = sum(seconds is not None for _, seconds in compiled)
 
     plan_times: dict[str, list[float]] = defaultdict(list)
     iterations: dict[str, list[int]] = defaultdict(list)
@@ -91,10 +109,12 @@ def main(argv: list[str] | None = None) -> None:
     )
     for env, human in CONDITIONS:
         for planner in PLANNERS:
+            # One composition per group; the trial index changes nothing else in the config.
+            group = compose_settings(
+                [f"env={env}", f"human={human}", f"planner={planner}", *args.overrides]
+            )
             for trial in range(args.trials):
-                settings = compose_settings(
-                    [f"env={env}", f"human={human}", f"planner={planner}", f"trial={trial}"]
-                )
+                settings = build_settings({**group.config, "trial": trial})
                 tic = time.perf_counter()
                 outcome = trial_module.run_trial(settings)
                 trial_walls.append(time.perf_counter() - tic)
@@ -115,13 +135,23 @@ def main(argv: list[str] | None = None) -> None:
 
     info = environment_info()
     print(f"machine: {info['platform']}, {os.cpu_count()} cores, Python {info['python']}")
+    print(f"load average at the end: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     wall = time.perf_counter() - started
     print(f"trials: {len(trial_walls)} ({args.trials} per condition x planner), wall {wall:.1f} s")
-    print("NLP build time per planner and GP buffer size:")
+    available = [lib for _, lib in libraries if lib.available]
+    if available:
+        print(
+            f"NLP libraries: {len(libraries)}, {n_compiled} compiled now in {compile_wall:.1f} s "
+            f"({args.jobs} at a time), cache {available[0].options.resolved_cache_dir()}"
+        )
+    else:
+        print("NLP libraries: none (codegen off or no C compiler): every NLP is interpreted")
+    print("NLP build time per planner and GP buffer size (graph, solver, library load):")
     for built in trial_module.built_planners():
         spec = built.spec
         name = f"{spec.safety} {spec.safety_params.omega_max if spec.safety == 'casi' else ''}"
-        print(f"  {name:9s} buffer {spec.gp_max_points:3d}: {built.build_time:.3f} s")
+        how = "compiled" if built.compiled else "interpreted"
+        print(f"  {name:9s} buffer {spec.gp_max_points:3d}: {built.build_time:.3f} s, {how}")
     for planner in PLANNERS:
         print(
             f"{planner:8s} first solve {first_solve.get(planner, float('nan')) * MS:.1f} ms | "

@@ -350,7 +350,10 @@ def _warn_once(message: str) -> None:
 
 
 def planner_libraries(overrides: Sequence[str]) -> list[tuple[str, FunctionLibrary]]:
-    """The library of every planner kind and GP buffer size a config uses (the trial's NLPs)."""
+    """The library of every planner kind and GP buffer size a config uses (the trial's NLPs).
+
+    Empty when the config turns code generation off.
+    """
     # Imported here: the planner imports this module.
     from pipeline.bench import PLANNERS, compose_settings
     from pipeline.planner import Planner
@@ -358,6 +361,8 @@ def planner_libraries(overrides: Sequence[str]) -> list[tuple[str, FunctionLibra
     out = []
     for name in PLANNERS:
         settings = compose_settings([f"planner={name}", *overrides])
+        if not settings.codegen.enabled:
+            return []
         for size in (*settings.gp.buffer_sizes, settings.gp.max_points):
             spec = dataclasses.replace(settings.planner, gp_max_points=size)
             functions = Planner(spec).compilable_functions()

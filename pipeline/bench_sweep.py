@@ -1,0 +1,242 @@
+"""Benchmark of a whole sweep on 1 and on 2 workers (``make bench-sweep``).
+
+Runs the fixed 90-trial sweep ``experiment=bench`` (every environment, behaviour and planner,
+2 trials each) as a user would, ``python -m pipeline.run -m``, once per worker count, each into a
+fresh results folder, and prints per run:
+
+* wall time of the command and trials per second;
+* worker time (workers x wall) and how much of it the trials themselves took (the sum of the
+  records' ``summary.wall_time_s``); the rest is the *overhead share*: process start, Hydra,
+  pre-flight, job dispatch, record writing, idle workers at batch boundaries;
+* median and p90 trial wall time inside the sweep;
+* peak resident memory (``VmHWM``) of the sweep's main process and of its largest worker;
+* the CPU time of all the sweep's processes (less sensitive than wall time to other work on
+  a shared machine) and the load average before and after;
+
+and at the end the speed-up of the largest worker count over one worker. It measures; it
+asserts nothing. The sweep's progress lines are passed through as they come.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import resource
+import shutil
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+import records
+from pipeline.provenance import environment_info
+
+EXPERIMENT = "bench"
+WORKER_COUNTS = (1, 2)
+#: Seconds between two looks at the memory of the sweep's processes.
+POLL_S = 0.2
+PERCENTILE = 90.0
+KIB_PER_MIB = 1024
+
+
+@dataclass(frozen=True)
+class SweepMeasurement:
+    """What one benchmark sweep took."""
+
+    workers: int
+    n_trials: int
+    n_ok: int
+    wall_s: float
+    """Wall time of the whole command (process start to exit)."""
+    trial_walls: tuple[float, ...]
+    """``summary.wall_time_s`` of every ``ok`` record."""
+    cpu_s: float
+    """User + system time of the command and every process it waited for."""
+    peak_main_mib: float
+    peak_worker_mib: float
+    load_before: tuple[float, float, float]
+    load_after: tuple[float, float, float]
+
+    @property
+    def trials_per_s(self) -> float:
+        return self.n_trials / self.wall_s
+
+    @property
+    def worker_s(self) -> float:
+        return self.workers * self.wall_s
+
+    @property
+    def overhead_share(self) -> float:
+        """Share of the worker time not spent inside a trial."""
+        return 1.0 - sum(self.trial_walls) / self.worker_s
+
+
+def _children(pid: int) -> list[int]:
+    """Every descendant of ``pid`` (a scan of /proc; Linux only)."""
+    parents: dict[int, int] = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        # "pid (comm) state ppid ...": comm may hold spaces, so split after the last ')'.
+        parents[int(entry.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+    out, frontier = [], [pid]
+    while frontier:
+        parent = frontier.pop()
+        kids = [p for p, pp in parents.items() if pp == parent]
+        out += kids
+        frontier += kids
+    return out
+
+
+def _peak_mib(pid: int) -> float:
+    """Peak resident memory (``VmHWM``) of a live process in MiB; 0 if it is gone."""
+    try:
+        for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if line.startswith("VmHWM:"):
+                return int(line.split()[1]) / KIB_PER_MIB
+    except OSError:
+        pass
+    return 0.0
+
+
+class _MemoryWatch(threading.Thread):
+    """Polls the peak memory of a process and of its descendants until stopped."""
+
+    def __init__(self, pid: int) -> None:
+        super().__init__(daemon=True)
+        self.pid = pid
+        self.peaks: dict[int, float] = {}
+        self._stopped = threading.Event()
+
+    def run(self) -> None:
+        while not self._stopped.is_set():
+            for pid in (self.pid, *_children(self.pid)):
+                self.peaks[pid] = max(self.peaks.get(pid, 0.0), _peak_mib(pid))
+            self._stopped.wait(POLL_S)
+
+    def stop(self) -> None:
+        self._stopped.set()
+        self.join()
+
+
+def run_sweep(results_dir: Path, workers: int, extra: Sequence[str] = ()) -> SweepMeasurement:
+    """Run ``experiment=bench`` on ``workers`` local workers into ``results_dir``; measure it."""
+    command = [
+        sys.executable,
+        "-m",
+        "pipeline.run",
+        "-m",
+        f"experiment={EXPERIMENT}",
+        f"results_dir={results_dir}",
+        f"hydra.launcher.n_jobs={workers}",
+        *extra,
+    ]
+    load_before = os.getloadavg()
+    cpu_before = _children_cpu()
+    started = time.perf_counter()
+    with subprocess.Popen(
+        command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    ) as proc:
+        watch = _MemoryWatch(proc.pid)
+        watch.start()
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            print(f"  [{workers} worker{'s' if workers > 1 else ''}] {line.rstrip()}", flush=True)
+        code = proc.wait()
+        watch.stop()
+    wall = time.perf_counter() - started
+    cpu = _children_cpu() - cpu_before
+    if code != 0:
+        raise SystemExit(f"the benchmark sweep exited with {code}: {' '.join(command)}")
+    written = [records.read_record(p) for p in records.record_paths(results_dir)]
+    ok = [r for r in written if r.status == records.STATUS_OK]
+    peaks = dict(watch.peaks)
+    main_peak = peaks.pop(proc.pid, 0.0)
+    return SweepMeasurement(
+        workers=workers,
+        n_trials=len(written),
+        n_ok=len(ok),
+        wall_s=wall,
+        trial_walls=tuple(r.summary.wall_time_s for r in ok if r.summary is not None),
+        cpu_s=cpu,
+        peak_main_mib=main_peak,
+        peak_worker_mib=max(peaks.values(), default=0.0),
+        load_before=load_before,
+        load_after=os.getloadavg(),
+    )
+
+
+def _children_cpu() -> float:
+    usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return usage.ru_utime + usage.ru_stime
+
+
+def _load(values: tuple[float, float, float]) -> str:
+    return " ".join(f"{v:.2f}" for v in values)
+
+
+def report(m: SweepMeasurement) -> str:
+    """The figures of one benchmark sweep, one line each."""
+    walls = np.asarray(m.trial_walls)
+    return "\n".join(
+        [
+            f"{m.workers} worker(s): {m.n_trials} trials ({m.n_ok} ok) in {m.wall_s:.1f} s, "
+            f"{m.trials_per_s:.2f} trials/s",
+            f"  worker time {m.worker_s:.1f} s, inside trials {walls.sum():.1f} s, "
+            f"overhead share {m.overhead_share:.1%}; CPU time of all processes {m.cpu_s:.1f} s",
+            f"  trial wall time s: median {np.median(walls):.3f} mean {walls.mean():.3f} "
+            f"p{PERCENTILE:.0f} {np.percentile(walls, PERCENTILE):.3f} max {walls.max():.3f}",
+            f"  peak resident memory: main process {m.peak_main_mib:.0f} MiB, "
+            f"largest worker {m.peak_worker_mib:.0f} MiB",
+            f"  load average before {_load(m.load_before)}, after {_load(m.load_after)}",
+        ]
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the benchmark sweeps and print their figures."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--workers", type=int, nargs="+", default=list(WORKER_COUNTS), help="worker counts"
+    )
+    parser.add_argument(
+        "--keep", type=Path, default=None, help="keep the results under this (new) folder"
+    )
+    parser.add_argument("overrides", nargs="*", help="extra overrides for every sweep")
+    args = parser.parse_args(argv)
+    if args.keep is not None and args.keep.exists():
+        parser.error(f"--keep {args.keep}: exists already; name a new folder")
+    root = args.keep or Path(tempfile.mkdtemp(prefix="casi-bench-sweep-"))
+    info = environment_info()
+    print(f"machine: {info['platform']}, {os.cpu_count()} cores, Python {info['python']}")
+    measured = []
+    try:
+        for workers in args.workers:
+            m = run_sweep(root / f"workers_{workers}", workers, args.overrides)
+            print(report(m), flush=True)
+            measured.append(m)
+    finally:
+        if args.keep is None:
+            shutil.rmtree(root, ignore_errors=True)
+    print("summary:")
+    for m in measured:
+        print(report(m))
+    one = next((m for m in measured if m.workers == 1), None)
+    if one is not None:
+        for m in measured:
+            if m.workers > 1:
+                print(f"speed-up {m.workers} workers vs 1: {one.wall_s / m.wall_s:.2f}x")
+
+
+if __name__ == "__main__":
+    main()
