@@ -12,13 +12,14 @@ import dataclasses
 import functools
 import hashlib
 import time
+from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
 import records
-from envs2d.dataset import initial_dataset
+from envs2d.dataset import InitialDataset, initial_dataset
 from envs2d.grid import Grid
 from envs2d.mdp import Policy, solve_policy
 from envs2d.world import World
@@ -29,6 +30,7 @@ from pipeline.ellipsoids import Ellipsoid, contains
 from pipeline.fidelity import original_robot_step
 from pipeline.gp import (
     GPY_INFERENCE_JITTER,
+    GPHyperparameters,
     GPPosterior,
     PosteriorJitter,
     fit_hyperparameters,
@@ -87,6 +89,84 @@ def _ellipsoids(found: tuple[Ellipsoid, ...]) -> tuple[records.Ellipsoid, ...]:
     return tuple(records.Ellipsoid(centre=_array(e.centre), shape=_array(e.shape)) for e in found)
 
 
+class InitialModel(NamedTuple):
+    """The initial dataset (S2.5) and the GP hyper-parameters fitted on it (S3)."""
+
+    data: InitialDataset
+    hyperparameters: GPHyperparameters
+
+
+#: Initial models of this process, newest last (:func:`initial_model`).
+_INITIAL_MODELS: OrderedDict[str, InitialModel] = OrderedDict()
+#: Initial models kept: a chunk runs the planners of one trial back to back.
+INITIAL_MODELS_KEPT = 8
+#: Config blocks that cannot change the initial dataset or the GP fit: the planner's own.
+PLANNER_BLOCKS = frozenset({"planner"})
+
+
+def initial_model_key(settings: TrialSettings) -> str:
+    """What the initial model of a trial depends on: its config without the planner block.
+
+    The dataset and the fit depend on the environment, behaviour, world, dataset and GP
+    settings, the base seed and the trial index, never on the planner (S1.5). The key is the
+    hash of the whole config minus the planner block (and bookkeeping), a superset of those
+    inputs: no input, present or added later, can be left out of it.
+    """
+    return records.config_hash(
+        {k: v for k, v in settings.config.items() if k not in PLANNER_BLOCKS}
+    )
+
+
+def compute_initial_model(settings: TrialSettings) -> InitialModel:
+    """Collect the initial dataset (S2.5) and fit the GP on it (S3), from the trial's seed."""
+    key = settings.key
+    generators = trial_generators(trial_seed(settings.base_seed, key.env, key.human, key.trial))
+    world_params = settings.world
+    data = initial_dataset(
+        settings.environment,
+        settings.behaviour,
+        generators.dataset,
+        settings.dataset,
+        world_params,
+        _policy(settings.environment, Grid(world_params.grid), world_params.mdp),
+    )
+    gp_settings = settings.gp
+    fit = (
+        fit_hyperparameters_gpy if settings.fidelity.is_original("gp_fit") else fit_hyperparameters
+    )
+    hyperparameters = fit(
+        data.inputs,
+        data.outputs,
+        initial_signal_variance=gp_settings.initial_signal_variance,
+        initial_lengthscale=gp_settings.initial_lengthscale,
+        initial_noise_variance=gp_settings.initial_noise_variance,
+        noise_jitter=gp_settings.noise_jitter,
+    )
+    fitted = [getattr(hyperparameters, f.name) for f in dataclasses.fields(hyperparameters)]
+    for array in (data.inputs, data.outputs, *fitted):
+        array.setflags(write=False)  # shared between trials: never modified in place
+    return InitialModel(data, hyperparameters)
+
+
+def initial_model(settings: TrialSettings) -> InitialModel:
+    """The trial's initial model, computed once per process per :func:`initial_model_key`.
+
+    The three planners of one (env, behaviour, trial) get the same dataset and fit (S1.5), so
+    the second and third reuse the first's instead of collecting and fitting again; the result
+    is identical to :func:`compute_initial_model` (tests/pipeline/test_trial.py).
+    """
+    key = initial_model_key(settings)
+    model = _INITIAL_MODELS.get(key)
+    if model is None:
+        model = compute_initial_model(settings)
+        _INITIAL_MODELS[key] = model
+        while len(_INITIAL_MODELS) > INITIAL_MODELS_KEPT:
+            _INITIAL_MODELS.popitem(last=False)
+    else:
+        _INITIAL_MODELS.move_to_end(key)
+    return model
+
+
 def dataset_digest(inputs: np.ndarray, outputs: np.ndarray) -> str:
     """SHA-256 of an initial dataset's float64 bytes (inputs, then outputs): pairs trials."""
     digest = hashlib.sha256()
@@ -119,26 +199,11 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
     grid = Grid(world_params.grid)
     policy = _policy(settings.environment, grid, world_params.mdp)
 
-    # S7.1: initial dataset with the robot parked (S2.5), GP fitted once (S3).
-    data = initial_dataset(
-        settings.environment,
-        settings.behaviour,
-        generators.dataset,
-        settings.dataset,
-        world_params,
-        policy,
-    )
+    # S7.1: initial dataset with the robot parked (S2.5), GP fitted once (S3); shared by the
+    # planners of this (env, behaviour, trial) when they run in the same process.
+    data, hyperparameters = initial_model(settings)
     gp_settings = settings.gp
     fidelity = settings.fidelity
-    fit = fit_hyperparameters_gpy if fidelity.is_original("gp_fit") else fit_hyperparameters
-    hyperparameters = fit(
-        data.inputs,
-        data.outputs,
-        initial_signal_variance=gp_settings.initial_signal_variance,
-        initial_lengthscale=gp_settings.initial_lengthscale,
-        initial_noise_variance=gp_settings.initial_noise_variance,
-        noise_jitter=gp_settings.noise_jitter,
-    )
     jitter = (
         PosteriorJitter(GPY_INFERENCE_JITTER, GPY_INFERENCE_JITTER, gp_settings.noise_jitter)
         if fidelity.is_original("gp_jitter")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections import OrderedDict
 from collections.abc import Callable
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 
 import records
 from pipeline import record as rec
+from pipeline import trial
 from pipeline.config import TrialSettings
 from pipeline.metrics import judge_step
 from pipeline.safety import SafetyParams
@@ -118,6 +120,54 @@ def test_planners_share_seed_and_initial_data(settings_for: SettingsFor) -> None
     assert other.gp.dataset_sha256 != outcomes[0].gp.dataset_sha256
 
 
+def test_initial_model_is_shared_by_the_planners_and_identical(
+    settings_for: SettingsFor, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """S1.5: one dataset and fit per (env, behaviour, trial), identical to a recomputation."""
+    monkeypatch.setattr("pipeline.trial._INITIAL_MODELS", OrderedDict())
+    ca, casi = (
+        settings_for(f"planner={p}", "human=away_robot", "trial=4") for p in ("ca", "casi_03")
+    )
+    first = trial.initial_model(ca)
+    assert trial.initial_model(casi) is first
+    fresh = trial.compute_initial_model(casi)
+    for cached, computed in zip(first.data, fresh.data, strict=True):
+        np.testing.assert_array_equal(cached, computed)
+    assert first.hyperparameters.to_dict() == fresh.hyperparameters.to_dict()
+    assert not first.data.inputs.flags.writeable  # shared: nobody may modify it in place
+    # Anything else that differs gives another model: trial, behaviour, a world or GP setting.
+    keys = {
+        trial.initial_model_key(settings_for(*overrides))
+        for overrides in (
+            ("planner=ca", "human=away_robot", "trial=4"),
+            ("planner=ca", "human=away_robot", "trial=5"),
+            ("planner=ca", "human=indep", "trial=4"),
+            ("planner=ca", "human=away_robot", "trial=4", "world.noise_sigma=0.01"),
+            ("planner=ca", "human=away_robot", "trial=4", "gp.noise_jitter=1e-4"),
+            ("planner=ca", "human=away_robot", "trial=4", "seed=7"),
+        )
+    }
+    assert len(keys) == 6
+
+
+def test_trial_with_a_shared_initial_model_equals_a_fresh_one(
+    settings_for: SettingsFor, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setattr("pipeline.trial._INITIAL_MODELS", OrderedDict())
+    ca, casi = (
+        settings_for(f"planner={p}", "trial=7", "loop.max_steps=4") for p in ("ca", "casi_06")
+    )
+    run_trial(ca)
+    shared = run_trial(casi)  # reuses the dataset and fit of the CA trial
+    trial._INITIAL_MODELS.clear()
+    fresh = run_trial(casi)
+    assert rec.strip_volatile(rec.ok_record(casi, shared).to_json()) == rec.strip_volatile(
+        rec.ok_record(casi, fresh).to_json()
+    )
+    for key, value in shared.trajectory.arrays.items():
+        np.testing.assert_array_equal(value, fresh.trajectory.arrays[key])
+
+
 def test_record_on_disk_is_strict_json_with_trajectory(settings_for: SettingsFor) -> None:
     settings = settings_for("loop.max_steps=2")
     record = execute(settings)
@@ -145,6 +195,7 @@ def test_failing_trial_leaves_failed_record(
         raise RuntimeError("planner exploded on purpose")
 
     monkeypatch.setattr("pipeline.trial.initial_dataset", explode)
+    monkeypatch.setattr("pipeline.trial._INITIAL_MODELS", OrderedDict())  # no shared model
     settings = settings_for("trial=2")
     record = execute(settings)
     assert record.status == "failed"
