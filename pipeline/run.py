@@ -1,10 +1,12 @@
-"""Hydra entry point: one trial per job (S7, S9).
+"""Hydra entry point: one trial, or a chunk of trials, per job (S7, S9).
 
     python -m pipeline.run env=env1 human=indep planner=casi_06 trial=0 results_dir=DIR
     python -m pipeline.run -m experiment=smoke
 
 A trial whose ``ok`` record already exists for the same config is skipped (resume); a trial
-that raises is recorded as ``failed`` and the sweep goes on.
+that raises is recorded as ``failed`` and the sweep goes on. The sweeper's jobs name a chunk
+file of validated trial configs (``+chunk=PATH``, :mod:`pipeline.chunks`) and run its trials one
+after the other.
 
 A single trial ends with one line: where its record is, #Itr, collisions and status (or that it
 was skipped as done). A bad config or override is reported as one or two lines naming the file
@@ -23,6 +25,7 @@ import dataclasses  # noqa: E402
 import logging  # noqa: E402
 import sys  # noqa: E402
 from collections.abc import Callable, Mapping  # noqa: E402
+from pathlib import Path  # noqa: E402
 from typing import Any, cast  # noqa: E402
 
 import hydra  # noqa: E402
@@ -38,6 +41,7 @@ from omegaconf.errors import OmegaConfBaseException  # noqa: E402
 
 import records  # noqa: E402
 from envs2d.validation import ConfigError  # noqa: E402
+from pipeline import chunks  # noqa: E402
 from pipeline import record as rec  # noqa: E402
 from pipeline.config import TrialSettings, blame, build_settings, group_sources  # noqa: E402
 from pipeline.trial import execute  # noqa: E402
@@ -129,6 +133,8 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     if HydraConfig.initialized():
         hydra_node = cast(DictConfig, HydraConfig.get())
         skip_done = bool(OmegaConf.select(hydra_node, "sweeper.skip_done", default=True))
+    if chunks.CHUNK_KEY in cfg:
+        return run_chunk(Path(str(cfg[chunks.CHUNK_KEY])), skip_done)
     try:
         settings = settings_from_hydra(cfg)
     except ConfigError as error:
@@ -144,6 +150,14 @@ def main(cfg: DictConfig) -> dict[str, Any]:
         if result["status"] not in (records.STATUS_OK, "skipped"):
             raise SystemExit(EXIT_FAILED)
     return result
+
+
+def run_chunk(path: Path, skip_done: bool = True) -> dict[str, Any]:
+    """Run every trial of a chunk file in order; one result per trial (``trials``)."""
+    results = []
+    for config, sources in chunks.read_chunk(path):
+        results.append(run_one(build_settings(config, sources), skip_done))
+    return {"status": "chunk", "trials": results}
 
 
 def _first_line(text: object) -> str:

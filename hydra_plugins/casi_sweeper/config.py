@@ -17,9 +17,11 @@ class TrialSweeperConf:
     _target_: str = "hydra_plugins.casi_sweeper.sweeper.TrialSweeper"
     # Sweep axes, as in Hydra's basic sweeper (experiment files set them).
     params: Optional[Dict[str, str]] = None  # noqa: UP006, UP045
-    # Jobs handed to the launcher at once; progress is reported after each batch.
-    # None: about 20 batches, at least 4 jobs per worker.
+    # Jobs handed to the launcher at once (None: all). Progress is reported while they run.
     max_batch_size: Optional[int] = None  # noqa: UP045
+    # One job per chunk of trials (pipeline/chunks.py): the planners of one (env, behaviour,
+    # trial) run in one process and share the initial dataset and GP fit; false: one per trial.
+    chunking: bool = True
     # Skip trials whose ok record exists for the same config (resume).
     skip_done: bool = True
     # Pre-flight only: validate every job, write the manifest, print what would run, run none.

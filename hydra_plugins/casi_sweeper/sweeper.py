@@ -10,12 +10,20 @@ pre-flight and the manifest and prints what would run.
 
 Composing 1350 configs one by one costs most of a minute, so jobs that differ only in ``trial``
 share one composition: the trial index changes nothing else in the config.
+
+The launcher gets one job per *chunk* of trials (:mod:`pipeline.chunks`): the three planners
+of an (environment, behaviour, trial) run back to back in one process and share the initial
+dataset and GP fit, and a job's set-up is paid once per chunk instead of once per trial. The
+chunks' trial configs are the ones composed here; each trial still writes its own record.
+Progress is reported while the jobs run, from the records that appear.
 """
 
+import contextlib
 import dataclasses
 import logging
-import math
 import os
+import shutil
+import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -31,6 +39,7 @@ from omegaconf import OmegaConf
 
 import records
 from envs2d.validation import ConfigError
+from pipeline import chunks
 from pipeline.config import TrialSettings, blame, build_settings, group_sources
 from pipeline.manifest import new_manifest
 from pipeline.progress import progress_text
@@ -39,10 +48,13 @@ from records import TrialKey
 
 log = logging.getLogger(__name__)
 
-#: Target number of progress reports of a sweep (batches) when no batch size is set.
-DEFAULT_BATCHES = 20
-#: Fewest jobs per worker in one batch, so that batch boundaries cost little idle time.
-MIN_JOBS_PER_WORKER = 4
+#: Seconds between two looks at the records while the jobs run (progress lines).
+PROGRESS_POLL_S = 2.0
+#: A progress line at least every this many seconds, and whenever another tenth is done.
+PROGRESS_EVERY_S = 30.0
+PROGRESS_STEPS = 10
+#: Chunk files of a sweep, under its Hydra sweep folder.
+CHUNK_DIR = "chunks"
 #: Jobs listed one by one by a dry run (``hydra.sweeper.dry_run=true``).
 DRY_RUN_SHOWN = 10
 
@@ -59,6 +71,8 @@ class PlannedTrial:
     settings: TrialSettings
     directory: Path
     done: bool
+    sources: dict[str, str]
+    """Config group -> file, for error messages (the job's chunk file holds them)."""
 
     @property
     def key(self) -> TrialKey:
@@ -115,10 +129,12 @@ class TrialSweeper(BasicSweeper):
         max_batch_size: int | None = None,
         skip_done: bool = True,
         dry_run: bool = False,
+        chunking: bool = True,
     ) -> None:
         super().__init__(max_batch_size=max_batch_size, params=params)
         self.skip_done = skip_done
         self.dry_run = dry_run
+        self.chunking = chunking
         self.command_line: list[str] = []
         """The overrides given on the command line (an invalid value is blamed on them)."""
 
@@ -181,7 +197,7 @@ class TrialSweeper(BasicSweeper):
                 and found.record is not None
                 and found.record.config_hash == records.config_hash(settings.config)
             )
-            planned.append(PlannedTrial(tuple(job), settings, directory, done))
+            planned.append(PlannedTrial(tuple(job), settings, directory, done, sources))
         return planned
 
     # ------------------------------------------------------------------ sweep
@@ -201,6 +217,18 @@ class TrialSweeper(BasicSweeper):
         if isinstance(parallelism, int) and parallelism > 0:  # submitit_slurm
             return parallelism
         return os.cpu_count() or 1
+
+    @staticmethod
+    def _unit_key(trial: PlannedTrial) -> tuple[str, ...]:
+        """Trials of one unit differ only in the planner: they share the initial model."""
+        return tuple(o for o in trial.overrides if not o.startswith("planner="))
+
+    def _chunk_dir(self) -> Path:
+        """A new folder for this sweep's chunk files (absolute: cluster workers read it)."""
+        assert self.config is not None
+        sweep_dir = Path(str(OmegaConf.select(self.config, "hydra.sweep.dir"))).resolve()
+        stamp = utc_now().replace(":", "").replace("-", "").replace(".", "")
+        return sweep_dir / CHUNK_DIR / f"{stamp}_{os.getpid()}"
 
     def _report_dry_run(self, experiment: str, planned: Sequence[PlannedTrial]) -> None:
         pending = [p for p in planned if not p.done]
@@ -264,45 +292,64 @@ class TrialSweeper(BasicSweeper):
             results_dir,
         )
 
-        batch_size = self.max_batch_size or max(
-            MIN_JOBS_PER_WORKER * self._n_workers(), math.ceil(len(pending) / DEFAULT_BATCHES)
-        )
+        workers = self._n_workers()
+        if self.chunking:
+            unit_keys: list[Any] = [self._unit_key(p) for p in pending]
+            chunked = chunks.chunks(pending, unit_keys, workers)
+        else:
+            chunked = [[p] for p in pending]
+        chunk_dir = self._chunk_dir()
+        batch_size = self.max_batch_size or max(len(chunked), 1)
         n_ok = n_failed = n_skipped = 0
         failures: list[dict[str, Any]] = []
         run_started = time.perf_counter()
-        for start in range(0, len(pending), batch_size):
-            batch = pending[start : start + batch_size]
-            results = self.launcher.launch(
-                [list(p.overrides) for p in batch], initial_job_idx=start
-            )
-            # A launcher that runs jobs in this process (joblib with n_jobs=1) applies each
-            # job's logging config (WARNING and up) to the root logger; restore the sweep's, so
-            # the progress lines below are not swallowed.
-            configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
-            for p, r in zip(batch, results, strict=True):
-                value = r.return_value if r.status == JobStatus.COMPLETED else None
-                status = value.get("status") if isinstance(value, dict) else "failed"
-                if status == records.STATUS_OK:
-                    n_ok += 1
-                elif status == "skipped":
-                    n_skipped += 1
-                else:
-                    n_failed += 1
-                    error = value.get("error") if isinstance(value, dict) else repr(r._return_value)
-                    failures.append(
-                        {**dataclasses.asdict(p.key), "error": error, "dir": str(p.directory)}
-                    )
-            # The JobReturns (each holding a full composed config) are dropped here: kept for
-            # 1350 jobs they grew the sweep's main process by ~300 MB.
-            del results
-            done = start + len(batch)
-            elapsed = time.perf_counter() - run_started
-            log.info(
-                "progress: trials %s (%d ok, %d failed)",
-                progress_text(done, len(pending), elapsed),
-                n_ok,
-                n_failed,
-            )
+        progress = _Progress(pending)
+        progress.start()
+        try:
+            for start in range(0, len(chunked), batch_size):
+                batch = chunked[start : start + batch_size]
+                job_overrides = []
+                for number, trials in enumerate(batch, start=start):
+                    path = chunk_dir / f"chunk_{number:05d}.json"
+                    chunks.write_chunk(path, [(p.settings.config, p.sources) for p in trials])
+                    job_overrides.append([*trials[0].overrides, chunks.chunk_override(path)])
+                results = self.launcher.launch(job_overrides, initial_job_idx=start)
+                # A launcher that runs jobs in this process (joblib with n_jobs=1) applies each
+                # job's logging config (WARNING and up) to the root logger; restore the sweep's,
+                # so the progress lines below are not swallowed.
+                configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
+                for trials, r in zip(batch, results, strict=True):
+                    for p, value in zip(trials, _trial_results(trials, r), strict=True):
+                        status = value.get("status")
+                        if status == records.STATUS_OK:
+                            n_ok += 1
+                        elif status == "skipped":
+                            n_skipped += 1
+                        else:
+                            n_failed += 1
+                            failures.append(
+                                {
+                                    **dataclasses.asdict(p.key),
+                                    "error": value.get("error"),
+                                    "dir": str(p.directory),
+                                }
+                            )
+                # The JobReturns (each holding a full composed config) are dropped here: kept for
+                # 1350 jobs they grew the sweep's main process by ~300 MB.
+                del results
+                done = sum(len(trials) for trials in chunked[: start + len(batch)])
+                elapsed = time.perf_counter() - run_started
+                log.info(
+                    "progress: trials %s (%d ok, %d failed)",
+                    progress_text(done, len(pending), elapsed),
+                    n_ok,
+                    n_failed,
+                )
+        finally:
+            progress.stop()
+            shutil.rmtree(chunk_dir, ignore_errors=True)
+            with contextlib.suppress(OSError):
+                chunk_dir.parent.rmdir()  # only if no other sweep's chunks are there
 
         wall = time.perf_counter() - started
         summary = {
@@ -315,7 +362,8 @@ class TrialSweeper(BasicSweeper):
             "n_failed": n_failed,
             "n_skipped_by_job": n_skipped,
             "wall_time_s": wall,
-            "workers": self._n_workers(),
+            "workers": workers,
+            "n_jobs": len(chunked),
             "failures": failures,
         }
         records.write_bytes_atomic(
@@ -334,6 +382,66 @@ class TrialSweeper(BasicSweeper):
         if failures:
             log.warning("rerun the same command to retry only the failed trials")
         return summary
+
+
+def _is_done(trial: PlannedTrial) -> bool:
+    """The trial has an ``ok`` record of its config (the resume rule)."""
+    found = records.check_trial(trial.directory, trial.key)
+    return (
+        found.state == "ok"
+        and found.record is not None
+        and found.record.config_hash == records.config_hash(trial.settings.config)
+    )
+
+
+def _trial_results(trials: Sequence[PlannedTrial], job: Any) -> list[dict[str, Any]]:
+    """Per trial of a chunk job, its result; from the records if the job itself failed."""
+    value = job.return_value if job.status == JobStatus.COMPLETED else None
+    per_trial = value.get("trials") if isinstance(value, dict) else None
+    if isinstance(per_trial, list) and len(per_trial) == len(trials):
+        return per_trial
+    # The job raised or its worker died: trials that wrote an ok record before are done.
+    error = repr(job._return_value)
+    return [
+        {"status": records.STATUS_OK} if _is_done(p) else {"status": "failed", "error": error}
+        for p in trials
+    ]
+
+
+class _Progress(threading.Thread):
+    """Logs how many of the pending trials have written their record, while the jobs run."""
+
+    def __init__(self, trials: Sequence[PlannedTrial]) -> None:
+        super().__init__(daemon=True, name="sweep-progress")
+        self._records = [p.directory / records.RECORD_FILE for p in trials]
+        self._since = time.time()
+        self._stopped = threading.Event()
+
+    def _written(self) -> int:
+        n = 0
+        for path in self._records:
+            try:
+                n += path.stat().st_mtime >= self._since
+            except OSError:
+                pass
+        return n
+
+    def run(self) -> None:
+        started = time.perf_counter()
+        total = len(self._records)
+        step = max(1, total // PROGRESS_STEPS)
+        reported, last = 0, started
+        while not self._stopped.wait(PROGRESS_POLL_S):
+            written = self._written()
+            now = time.perf_counter()
+            if written >= total or (written - reported < step and now - last < PROGRESS_EVERY_S):
+                continue
+            log.info("progress: trials %s written", progress_text(written, total, now - started))
+            reported, last = written, now
+
+    def stop(self) -> None:
+        self._stopped.set()
+        self.join()
 
 
 def finished_line(
