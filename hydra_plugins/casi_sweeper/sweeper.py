@@ -21,11 +21,12 @@ Progress is reported while the jobs run, from the records that appear.
 import contextlib
 import dataclasses
 import logging
+import multiprocessing
 import os
 import shutil
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
@@ -55,12 +56,59 @@ PROGRESS_EVERY_S = 30.0
 PROGRESS_STEPS = 10
 #: Chunk files of a sweep, under its Hydra sweep folder.
 CHUNK_DIR = "chunks"
+#: Config groups per pre-flight process: fewer groups are composed in the sweep's process.
+PARALLEL_PREFLIGHT_GROUPS = 8
 #: Jobs listed one by one by a dry run (``hydra.sweeper.dry_run=true``).
 DRY_RUN_SHOWN = 10
 
 
 class SweepConfigError(ValueError):
     """A job of the sweep is invalid; raised before any trial starts."""
+
+
+#: A validated job: its overrides, settings and config-file sources.
+_Validated = tuple[tuple[str, ...], TrialSettings, dict[str, str]]
+#: A group of jobs: ``(number, overrides)`` with the job's 1-based number in the sweep.
+_Group = Sequence[tuple[int, Sequence[str]]]
+#: Validates one group (given the sweep's job count); raises SweepConfigError.
+_Validate = Callable[[_Group, int], list[Any]]
+#: What forked pre-flight processes call (set only around the pool).
+_PREFLIGHT_VALIDATE: _Validate | None = None
+
+
+def _validate_in_child(group: _Group, total: int) -> list[Any] | str:
+    """Validate one group in a forked pre-flight process; an error comes back as its message."""
+    assert _PREFLIGHT_VALIDATE is not None
+    try:
+        return _PREFLIGHT_VALIDATE(group, total)
+    except SweepConfigError as error:  # not every config error pickles: send the message
+        return str(error)
+
+
+def validate_groups(validate: _Validate, groups: Sequence[_Group], total: int) -> list[list[Any]]:
+    """``validate`` every group, in forked processes when there are many; results in order.
+
+    Composition is the pre-flight's cost (~0.2 s of CPU per group); the submitting machine's
+    cores do it in parallel while the workers have not started yet. With fewer than
+    :data:`PARALLEL_PREFLIGHT_GROUPS` groups per process, or without ``fork``, everything runs
+    here. Either way the first invalid job (in group order) is the one reported.
+    """
+    processes = min(os.cpu_count() or 1, len(groups) // PARALLEL_PREFLIGHT_GROUPS)
+    if processes < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return [validate(g, total) for g in groups]
+    global _PREFLIGHT_VALIDATE
+    _PREFLIGHT_VALIDATE = validate
+    try:
+        with multiprocessing.get_context("fork").Pool(processes) as pool:
+            outcomes = pool.starmap(_validate_in_child, [(g, total) for g in groups], chunksize=1)
+    finally:
+        _PREFLIGHT_VALIDATE = None
+    out = []
+    for outcome in outcomes:
+        if isinstance(outcome, str):
+            raise SweepConfigError(outcome)
+        out.append(outcome)
+    return out
 
 
 @dataclass(frozen=True)
@@ -156,16 +204,14 @@ class TrialSweeper(BasicSweeper):
             ) from error
         return plain, group_sources(choices)
 
-    def plan(self, jobs: Sequence[Sequence[str]]) -> list[PlannedTrial]:
-        """Validate every job and find the trials already done; raise before anything runs."""
-        composed: dict[tuple[str, ...], tuple[dict[str, Any], dict[str, str]]] = {}
-        planned: list[PlannedTrial] = []
-        seen: dict[TrialKey, tuple[str, ...]] = {}
-        for number, job in enumerate(jobs, start=1):
-            group = tuple(o for o in job if not o.startswith("trial="))
-            if group not in composed:
-                composed[group] = self._compose(job)
-            base, sources = composed[group]
+    def _validate_group(self, jobs: _Group, total: int) -> list[_Validated]:
+        """Compose the first job of a group once and build every job's settings from it.
+
+        ``jobs`` are ``(number, overrides)`` with the job's 1-based number among ``total``.
+        """
+        base, sources = self._compose(jobs[0][1])
+        out = []
+        for number, job in jobs:
             config = dict(base)
             trial = _trial_of(job)
             if trial is not None:
@@ -175,14 +221,32 @@ class TrialSweeper(BasicSweeper):
             except ConfigError as error:
                 own = [o for o in job if o not in self.command_line]
                 raise SweepConfigError(
-                    f"{blame(error, self.command_line)}\n  in job {number} of {len(jobs)} "
+                    f"{blame(error, self.command_line)}\n  in job {number} of {total} "
                     f"({' '.join(own)}); no trial was started"
                 ) from error
             except ValueError as error:
                 raise SweepConfigError(
-                    f"invalid job {number} of {len(jobs)} ({' '.join(job)}): {error}; "
+                    f"invalid job {number} of {total} ({' '.join(job)}): {error}; "
                     "no trial was started"
                 ) from error
+            out.append((tuple(job), settings, sources))
+        return out
+
+    def plan(self, jobs: Sequence[Sequence[str]]) -> list[PlannedTrial]:
+        """Validate every job and find the trials already done; raise before anything runs."""
+        groups: dict[tuple[str, ...], list[tuple[int, Sequence[str]]]] = {}
+        for number, job in enumerate(jobs, start=1):
+            group = tuple(o for o in job if not o.startswith("trial="))
+            groups.setdefault(group, []).append((number, job))
+        validated = {
+            job: (settings, sources)
+            for group in validate_groups(self._validate_group, list(groups.values()), len(jobs))
+            for job, settings, sources in group
+        }
+        planned: list[PlannedTrial] = []
+        seen: dict[TrialKey, tuple[str, ...]] = {}
+        for job in jobs:
+            settings, sources = validated[tuple(job)]
             key = settings.key
             if key in seen:
                 raise SweepConfigError(
