@@ -61,6 +61,7 @@ reproduce: $(STAMP) ## The whole study: 1350 trials on local workers, then the a
 
 .PHONY: reproduce-original
 reproduce-original: $(STAMP) ## The whole grid under the original's behaviour (fidelity=original, results/paper_original/)
+	$(PY) -m pipeline.codegen build --jobs $(JOBS) fidelity=original
 	$(PY) -m pipeline.run -m experiment=paper fidelity=original results_dir=$(RESULTS)/paper_original hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/paper_original $(RESULTS)/paper_original/records --force --margin $(CONTACT_MARGIN)
 	$(MAKE) --no-print-directory report

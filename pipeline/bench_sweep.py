@@ -13,13 +13,19 @@ fresh results folder, and prints per run:
 * the CPU time of all the sweep's processes (less sensitive than wall time to other work on
   a shared machine) and the load average before and after;
 
-and at the end the speed-up of the largest worker count over one worker. It measures; it
-asserts nothing. The sweep's progress lines are passed through as they come.
+and at the end the speed-up of the largest worker count over one worker, and how many trials
+agree with a committed run's ``trials.csv`` (``results/paper/report/trials.csv`` by default) in
+every column that is not a timing or a provenance: a check that the speed-ups changed no
+result. It measures; it asserts nothing. The sweep's progress lines are passed through as they
+come.
 """
 
 from __future__ import annotations
 
 import argparse
+import csv
+import dataclasses
+import math
 import os
 import resource
 import shutil
@@ -31,6 +37,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -38,6 +45,25 @@ import records
 from pipeline.provenance import environment_info
 
 EXPERIMENT = "bench"
+REPO = Path(__file__).resolve().parent.parent
+COMMITTED_TRIALS = REPO / "results" / "paper" / "report" / "trials.csv"
+#: Columns of trials.csv that say what a trial computed (not timings, not where or when).
+RESULT_COLUMNS = (
+    "seed",
+    "status",
+    "n_itr",
+    "reached_goal",
+    "n_collisions",
+    "n_safe_collisions",
+    "n_unsafe_collisions",
+    "feasible_share",
+    "min_distance",
+    "containment_position_rate",
+    "containment_velocity_rate",
+    "omega_max_judged",
+)
+#: Differing trials listed one by one.
+SHOWN_DIFFERENCES = 10
 WORKER_COUNTS = (1, 2)
 #: Seconds between two looks at the memory of the sweep's processes.
 POLL_S = 0.2
@@ -62,6 +88,8 @@ class SweepMeasurement:
     peak_worker_mib: float
     load_before: tuple[float, float, float]
     load_after: tuple[float, float, float]
+    results: tuple[dict[str, Any], ...] = ()
+    """Per ok record: its key and the :data:`RESULT_COLUMNS` values."""
 
     @property
     def trials_per_s(self) -> float:
@@ -173,7 +201,58 @@ def run_sweep(results_dir: Path, workers: int, extra: Sequence[str] = ()) -> Swe
         peak_worker_mib=max(peaks.values(), default=0.0),
         load_before=load_before,
         load_after=os.getloadavg(),
+        results=tuple(_result_row(r) for r in ok),
     )
+
+
+def _result_row(record: records.TrialRecord) -> dict[str, Any]:
+    assert record.summary is not None
+    summary = dataclasses.asdict(record.summary)
+    row = {f.name: getattr(record.key, f.name) for f in dataclasses.fields(record.key)}
+    row.update(seed=record.seed, status=record.status, omega_max_judged=record.omega_max_judged)
+    row.update({c: summary[c] for c in RESULT_COLUMNS if c in summary})
+    return row
+
+
+def _same(ours: Any, theirs: str) -> bool:
+    """A record's value against trials.csv's text: numbers exactly, the rest as text."""
+    if isinstance(ours, bool) or not isinstance(ours, int | float):
+        return str(ours) == theirs
+    try:
+        if isinstance(ours, int):  # seeds need all 64 bits; counts may be written as 14.0
+            return ours == (int(theirs) if theirs.lstrip("-").isdigit() else float(theirs))
+        return ours == float(theirs) or (math.isnan(ours) and theirs in ("", "nan"))
+    except ValueError:
+        return False
+
+
+def compare(rows: Sequence[dict[str, Any]], committed: Path) -> list[str]:
+    """Lines saying how many trials equal the committed ``trials.csv`` in :data:`RESULT_COLUMNS`."""
+    with committed.open(newline="") as handle:
+        table = {
+            (r["env"], r["human"], r["planner"], int(r["trial"])): r for r in csv.DictReader(handle)
+        }
+    differing, missing = [], 0
+    for row in rows:
+        theirs = table.get((row["env"], row["human"], row["planner"], int(row["trial"])))
+        if theirs is None:
+            missing += 1
+            continue
+        changed = [c for c in RESULT_COLUMNS if not _same(row[c], theirs[c])]
+        if changed:
+            label = f"{row['env']}/{row['human']}/{row['planner']}/trial_{int(row['trial']):02d}"
+            differing.append(
+                f"  {label}: " + ", ".join(f"{c} {theirs[c]} -> {row[c]}" for c in changed)
+            )
+    compared = len(rows) - missing
+    lines = [
+        f"results against {committed}: {compared - len(differing)} of {compared} trials identical "
+        f"in {', '.join(RESULT_COLUMNS)}" + (f"; {missing} not in it" if missing else "")
+    ]
+    lines += differing[:SHOWN_DIFFERENCES]
+    if len(differing) > SHOWN_DIFFERENCES:
+        lines.append(f"  ... and {len(differing) - SHOWN_DIFFERENCES} more")
+    return lines
 
 
 def _children_cpu() -> float:
@@ -212,6 +291,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--keep", type=Path, default=None, help="keep the results under this (new) folder"
     )
+    parser.add_argument(
+        "--compare",
+        type=Path,
+        default=COMMITTED_TRIALS,
+        help="trials.csv of a committed run to check the results against",
+    )
     parser.add_argument("overrides", nargs="*", help="extra overrides for every sweep")
     args = parser.parse_args(argv)
     if args.keep is not None and args.keep.exists():
@@ -236,6 +321,8 @@ def main(argv: list[str] | None = None) -> None:
         for m in measured:
             if m.workers > 1:
                 print(f"speed-up {m.workers} workers vs 1: {one.wall_s / m.wall_s:.2f}x")
+    if measured and args.compare.is_file():
+        print("\n".join(compare(measured[-1].results, args.compare)))
 
 
 if __name__ == "__main__":

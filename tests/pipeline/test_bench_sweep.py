@@ -1,0 +1,48 @@
+"""make bench-sweep's check that the results did not change: exact, per column, named."""
+
+from __future__ import annotations
+
+import csv
+import math
+from typing import Any
+
+from pipeline.bench_sweep import COMMITTED_TRIALS, RESULT_COLUMNS, compare
+
+INTEGER = {"seed", "n_itr", "n_collisions", "n_safe_collisions", "n_unsafe_collisions", "trial"}
+TEXT = {"env", "human", "planner", "status"}
+
+
+def _typed(row: dict[str, str]) -> dict[str, Any]:
+    """A trials.csv row as a record's values would be (ints, bools, floats)."""
+    out: dict[str, Any] = {}
+    for column in ("env", "human", "planner", "trial", *RESULT_COLUMNS):
+        text = row[column]
+        if column in TEXT:
+            out[column] = text
+        elif column == "reached_goal":
+            out[column] = text == "True"
+        elif column in INTEGER:
+            out[column] = int(float(text)) if column != "seed" else int(text)
+        else:
+            out[column] = float(text)
+    return out
+
+
+def _rows(n: int) -> list[dict[str, Any]]:
+    with COMMITTED_TRIALS.open(newline="") as handle:
+        return [_typed(r) for _, r in zip(range(n), csv.DictReader(handle), strict=False)]
+
+
+def test_the_committed_trials_equal_themselves() -> None:
+    lines = compare(_rows(20), COMMITTED_TRIALS)
+    assert lines == [lines[0]] and " 20 of 20 trials identical" in lines[0]
+
+
+def test_a_changed_value_is_named() -> None:
+    rows = _rows(5)
+    rows[2]["n_itr"] += 1
+    rows[3]["min_distance"] = math.nextafter(rows[3]["min_distance"], math.inf)  # the last bit
+    rows[4]["seed"] += 1  # 64-bit seeds are compared exactly, not as floats
+    lines = compare(rows, COMMITTED_TRIALS)
+    assert " 2 of 5 trials identical" in lines[0]
+    assert "n_itr" in lines[1] and "min_distance" in lines[2] and "seed" in lines[3]
