@@ -17,7 +17,8 @@ class TrialSweeperConf:
     _target_: str = "hydra_plugins.casi_sweeper.sweeper.TrialSweeper"
     # Sweep axes, as in Hydra's basic sweeper (experiment files set them).
     params: Optional[Dict[str, str]] = None  # noqa: UP006, UP045
-    # Jobs handed to the launcher at once (None: all). Progress is reported while they run.
+    # Trials handed to the launcher at once, as chunk jobs (None: all), with a progress line
+    # after each batch; progress is also reported while the jobs run.
     max_batch_size: Optional[int] = None  # noqa: UP045
     # One job per chunk of trials (pipeline/chunks.py): the planners of one (env, behaviour,
     # trial) run in one process and share the initial dataset and GP fit; false: one per trial.

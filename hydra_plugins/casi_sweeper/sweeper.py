@@ -282,10 +282,15 @@ class TrialSweeper(BasicSweeper):
             return parallelism
         return os.cpu_count() or 1
 
-    @staticmethod
-    def _unit_key(trial: PlannedTrial) -> tuple[str, ...]:
-        """Trials of one unit differ only in the planner: they share the initial model."""
-        return tuple(o for o in trial.overrides if not o.startswith("planner="))
+    def _jobs(self, trials: Sequence[PlannedTrial], workers: int) -> list[list[PlannedTrial]]:
+        """The launcher jobs of a batch: chunks of whole units (or one trial each, unchunked).
+
+        Trials of one unit differ only in the planner: they share the initial model.
+        """
+        if not self.chunking:
+            return [[p] for p in trials]
+        keys = [tuple(o for o in p.overrides if not o.startswith("planner=")) for p in trials]
+        return chunks.chunks(trials, keys, workers)
 
     def _chunk_dir(self) -> Path:
         """A new folder for this sweep's chunk files (absolute: cluster workers read it)."""
@@ -357,27 +362,24 @@ class TrialSweeper(BasicSweeper):
         )
 
         workers = self._n_workers()
-        if self.chunking:
-            unit_keys: list[Any] = [self._unit_key(p) for p in pending]
-            chunked = chunks.chunks(pending, unit_keys, workers)
-        else:
-            chunked = [[p] for p in pending]
         chunk_dir = self._chunk_dir()
-        batch_size = self.max_batch_size or max(len(chunked), 1)
-        n_ok = n_failed = n_skipped = 0
+        # max_batch_size: trials per launch (a progress line after each); default: all at once.
+        batch_size = self.max_batch_size or max(len(pending), 1)
+        n_ok = n_failed = n_skipped = n_jobs = 0
         failures: list[dict[str, Any]] = []
         run_started = time.perf_counter()
         progress = _Progress(pending)
         progress.start()
         try:
-            for start in range(0, len(chunked), batch_size):
-                batch = chunked[start : start + batch_size]
+            for start in range(0, len(pending), batch_size):
+                batch = self._jobs(pending[start : start + batch_size], workers)
                 job_overrides = []
-                for number, trials in enumerate(batch, start=start):
+                for number, trials in enumerate(batch, start=n_jobs):
                     path = chunk_dir / f"chunk_{number:05d}.json"
                     chunks.write_chunk(path, [(p.settings.config, p.sources) for p in trials])
                     job_overrides.append([*trials[0].overrides, chunks.chunk_override(path)])
-                results = self.launcher.launch(job_overrides, initial_job_idx=start)
+                results = self.launcher.launch(job_overrides, initial_job_idx=n_jobs)
+                n_jobs += len(batch)
                 # A launcher that runs jobs in this process (joblib with n_jobs=1) applies each
                 # job's logging config (WARNING and up) to the root logger; restore the sweep's,
                 # so the progress lines below are not swallowed.
@@ -401,7 +403,7 @@ class TrialSweeper(BasicSweeper):
                 # The JobReturns (each holding a full composed config) are dropped here: kept for
                 # 1350 jobs they grew the sweep's main process by ~300 MB.
                 del results
-                done = sum(len(trials) for trials in chunked[: start + len(batch)])
+                done = min(start + batch_size, len(pending))
                 elapsed = time.perf_counter() - run_started
                 log.info(
                     "progress: trials %s (%d ok, %d failed)",
@@ -427,7 +429,7 @@ class TrialSweeper(BasicSweeper):
             "n_skipped_by_job": n_skipped,
             "wall_time_s": wall,
             "workers": workers,
-            "n_jobs": len(chunked),
+            "n_jobs": n_jobs,
             "failures": failures,
         }
         records.write_bytes_atomic(
