@@ -3,8 +3,10 @@
 The frozen dataclasses of ``envs2d`` and ``pipeline`` are the schema: every config block is read
 into its dataclass field by field, so an unknown key (a typo), a missing required key or a value
 of the wrong type fails here, before any compute starts, with a :class:`ConfigError` naming the
-config file, the key path and the value. Values checked by a dataclass's own ``__post_init__``
-(for example a negative ``Omega_max``) are reported the same way.
+config file, the key path and the value. Every number is range-checked as it is read
+(:data:`SETTING_RANGES`); values checked by a dataclass's own ``__post_init__`` (for example a
+negative ``Omega_max``) are reported the same way; so are names that would not be safe folder
+names, and positions that contradict the environment (:func:`build_settings`).
 """
 
 from __future__ import annotations
@@ -31,7 +33,7 @@ from pipeline.ellipsoids import ReachabilityParams
 from pipeline.fidelity import FidelityParams
 from pipeline.planner import PlannerSpec, RobotParams, SolverOptions
 from pipeline.safety import SafetyParams
-from records import TrialKey
+from records import TrialKey, name_problem
 
 #: Config groups and the file each choice comes from (``conf/<group>/<choice>.yaml``).
 GROUPS = (
@@ -63,6 +65,117 @@ COMMAND_LINE = "command line"
 
 class SettingsError(ConfigError):
     """A composed config is invalid; the message names the file, the key and the value."""
+
+
+@dataclass(frozen=True)
+class Range:
+    """The values a numeric setting may take: ``low <= value <= high`` (or ``<`` if open)."""
+
+    low: float = -math.inf
+    high: float = math.inf
+    open_low: bool = False
+    open_high: bool = False
+
+    def admits(self, value: float) -> bool:
+        """Whether ``value`` lies in the range."""
+        above = value > self.low if self.open_low else value >= self.low
+        below = value < self.high if self.open_high else value <= self.high
+        return above and below
+
+    def __str__(self) -> str:
+        if math.isinf(self.low) and math.isinf(self.high):
+            return "any finite number"
+        if math.isinf(self.high):
+            return f"{'>' if self.open_low else '>='} {self.low:g}"
+        left, right = "(" if self.open_low else "[", ")" if self.open_high else "]"
+        return f"in {left}{self.low:g}, {self.high:g}{right}"
+
+
+POSITIVE = Range(0.0, open_low=True)
+NON_NEGATIVE = Range(0.0)
+AT_LEAST_ONE = Range(1.0)
+AT_LEAST_TWO = Range(2.0)
+UNIT_INTERVAL = Range(0.0, 1.0)
+ANY_FINITE = Range()
+
+#: The range of every numeric setting, by its dotted key (list items share their list's
+#: range). Positions and box bounds are finite numbers whose relations are checked in
+#: :func:`build_settings`; rewards of the MDP (S2.1) may have any sign.
+SETTING_RANGES: dict[str, Range] = {
+    "world.grid.n_cells": AT_LEAST_TWO,
+    "world.grid.first_centre": ANY_FINITE,
+    "world.grid.last_centre": ANY_FINITE,
+    "world.mdp.step_reward": ANY_FINITE,
+    "world.mdp.goal_bonus": ANY_FINITE,
+    "world.mdp.obstacle_penalty": ANY_FINITE,
+    "world.mdp.tolerance": POSITIVE,
+    "world.mdp.max_sweeps": AT_LEAST_ONE,
+    "world.reference.seconds_per_cell": POSITIVE,
+    "world.reference.min_cells": AT_LEAST_ONE,
+    "world.qp.step": POSITIVE,
+    "world.qp.min_horizon": AT_LEAST_ONE,
+    "world.qp.applied_duration": POSITIVE,
+    "world.human_mass": POSITIVE,
+    "world.human_radius": POSITIVE,
+    "world.contact_distance": POSITIVE,
+    "world.noise_sigma": NON_NEGATIVE,
+    "world.substep": POSITIVE,
+    "world.substeps_per_step": AT_LEAST_ONE,
+    "world.wall_thickness": POSITIVE,
+    "world.collision_slop": NON_NEGATIVE,
+    "world.solver_iterations": AT_LEAST_ONE,
+    "world.max_projection_passes": NON_NEGATIVE,
+    "planner.omega_max": POSITIVE,
+    "planner.omega_max_judged": POSITIVE,
+    "robot.start": ANY_FINITE,
+    "robot.goal": ANY_FINITE,
+    "robot.goal_tolerance": POSITIVE,
+    "robot.mass": POSITIVE,
+    "robot.horizon": AT_LEAST_ONE,
+    "robot.dt": POSITIVE,
+    "robot.control_bound": POSITIVE,
+    "robot.position_bounds": ANY_FINITE,
+    "robot.velocity_bound": POSITIVE,
+    "robot.control_weight": NON_NEGATIVE,
+    "robot.terminal_weight": NON_NEGATIVE,
+    "robot.human_workspace": ANY_FINITE,
+    "gp.initial_signal_variance": POSITIVE,
+    "gp.initial_lengthscale": POSITIVE,
+    "gp.initial_noise_variance": POSITIVE,
+    "gp.noise_jitter": NON_NEGATIVE,
+    "gp.max_points": AT_LEAST_ONE,
+    "gp.buffer_sizes": AT_LEAST_ONE,
+    "reachability.beta": NON_NEGATIVE,
+    "reachability.l_mu": NON_NEGATIVE,
+    "reachability.l_sigma": NON_NEGATIVE,
+    "reachability.dt": POSITIVE,
+    "reachability.horizon": AT_LEAST_ONE,
+    "safety.restitution": UNIT_INTERVAL,
+    "safety.human_mass": POSITIVE,
+    "safety.robot_mass": POSITIVE,
+    "safety.theta1": NON_NEGATIVE,
+    "safety.theta2": NON_NEGATIVE,
+    "safety.collision_distance": POSITIVE,
+    "solver.feasibility_tol": POSITIVE,
+    # IPOPT options of conf/solver/ipopt.yaml (IPOPT would reject them only when a trial
+    # builds its solver, failing every trial).
+    "solver.ipopt.print_level": Range(0.0, 12.0),
+    "solver.ipopt.max_iter": NON_NEGATIVE,
+    "solver.ipopt.acceptable_tol": POSITIVE,
+    "solver.ipopt.acceptable_constr_viol_tol": POSITIVE,
+    "solver.ipopt.acceptable_iter": NON_NEGATIVE,
+    "solver.ipopt.bound_frac": Range(0.0, 0.5, open_low=True),
+    "loop.max_steps": AT_LEAST_ONE,
+    "loop.dataset_starts": ANY_FINITE,
+    "loop.dataset_steps": AT_LEAST_ONE,
+}
+
+
+def check_range(value: float, source: str, key: str) -> None:
+    """Raise :class:`SettingsError` if ``value`` lies outside the range of ``key``."""
+    allowed = SETTING_RANGES.get(re.sub(r"\[\d+\]", "", key))
+    if allowed is not None and not allowed.admits(value):
+        raise SettingsError(source, key, value, f"must be {allowed}")
 
 
 @dataclass(frozen=True)
@@ -217,9 +330,13 @@ def _convert(value: Any, annotation: Any, source: str, key: str) -> Any:
         return read_dataclass(annotation, value, source, key)  # type: ignore[arg-type]
     # Numbers are read by the same checks as the envs2d loaders (finite, never a bool).
     if annotation is float:
-        return Checker(source, SettingsError).real(value, key)
+        number = Checker(source, SettingsError).real(value, key)
+        check_range(number, source, key)
+        return number
     if annotation is int:
-        return Checker(source, SettingsError).integer(value, key)
+        integer = Checker(source, SettingsError).integer(value, key)
+        check_range(integer, source, key)
+        return integer
     if annotation is bool:
         if not isinstance(value, bool):
             raise fail("expected true or false")
@@ -242,6 +359,10 @@ def _convert(value: Any, annotation: Any, source: str, key: str) -> Any:
     if origin is dict:
         if not isinstance(value, Mapping):
             raise fail("expected a mapping")
+        for name, item in value.items():  # numbers of a free-form block (IPOPT options)
+            if isinstance(item, int | float) and not isinstance(item, bool):
+                Checker(source, SettingsError).real(item, f"{key}.{name}")
+                check_range(item, source, f"{key}.{name}")
         return dict(value)
     raise TypeError(f"unsupported field annotation {annotation!r} at {key}")
 
@@ -446,6 +567,7 @@ def build_settings(
             f"must equal the world's step (world.substeps_per_step x world.substep = "
             f"{world.step_duration} s), or the robot would not move as the planner predicts",
         )
+    _check_positions(environment, grid, loop, robot, src)
     n_trials = config.get("n_trials", 30)
     trial = config.get("trial")
     if isinstance(n_trials, bool) or not isinstance(n_trials, int) or n_trials < 1:
@@ -502,6 +624,21 @@ def build_settings(
         robot_position=robot.start,
         stop_at_goal=fidelity.is_original("dataset_rule"),
     )
+    experiment = config.get("experiment_name", "single")
+    for source, name_key, name in (
+        (src["env"], "env.name", environment.name),
+        (src["human"], "human.name", behaviour.name),
+        (src["planner"], "planner.name", planner_config.name),
+        (top, "experiment_name", experiment),
+    ):
+        problem = name_problem(name)
+        if problem is not None:  # names become folders under results_dir (records.layout)
+            raise SettingsError(source, name_key, name, problem)
+    results_dir = config.get("results_dir", "results")
+    if not isinstance(results_dir, str) or not results_dir.strip():
+        raise SettingsError(top, "results_dir", results_dir, "expected a folder name")
+    if Path(results_dir).exists() and not Path(results_dir).is_dir():
+        raise SettingsError(top, "results_dir", results_dir, "exists and is not a folder")
     key = TrialKey(
         env=environment.name,
         human=behaviour.name,
@@ -510,7 +647,7 @@ def build_settings(
     )
     return TrialSettings(
         key=key,
-        experiment=str(config.get("experiment_name", "single")),
+        experiment=str(experiment),
         base_seed=seed,
         environment=environment,
         behaviour=behaviour,
@@ -521,7 +658,7 @@ def build_settings(
         gp=gp,
         loop=loop,
         safety=safety,
-        results_dir=Path(str(config.get("results_dir", "results"))),
+        results_dir=Path(results_dir),
         config=dict(config),
         fidelity=fidelity,
         codegen=codegen,
@@ -568,3 +705,54 @@ def _apply_fidelity(
     if fidelity.is_original("ipopt_options"):
         solver = dataclasses.replace(solver, ipopt={**solver.ipopt, **fidelity.original_ipopt})
     return world, reachability, solver
+
+
+def _check_positions(
+    environment: Environment,
+    grid: Grid,
+    loop: LoopParams,
+    robot: RobotParams,
+    sources: Mapping[str, str],
+) -> None:
+    """Positions and boxes that contradict each other, before any trial runs.
+
+    The human's dataset starts (S2.5) must lie in the box it lives in and outside the obstacle
+    (pymunk could not place it there). The robot's start and goal must lie in the planner's box
+    ``robot.position_bounds`` (S6.1), or the first NLP is infeasible and the goal unreachable;
+    they may lie in the obstacle: the robot ignores obstacles (S2.4: its body is kinematic and
+    only its contact with the human is detected; the planner has no obstacle constraint).
+    """
+    low, high = grid.box
+    obstacle = environment.obstacle_box(grid)
+    for index, start in enumerate(loop.dataset_starts):
+        key = f"loop.dataset_starts[{index}]"
+        if not all(low < coordinate < high for coordinate in start):
+            raise SettingsError(
+                sources["loop"], key, list(start), f"outside the box ({low}, {high})^2"
+            )
+        if obstacle.contains(start):
+            raise SettingsError(
+                sources["loop"],
+                key,
+                list(start),
+                f"inside the obstacle of {environment.name} ({sources['env']})",
+            )
+    for name in ("position_bounds", "human_workspace"):
+        lower, upper = getattr(robot, name)
+        if not lower < upper:
+            raise SettingsError(
+                sources["robot"],
+                f"robot.{name}",
+                [lower, upper],
+                "expected [low, high], low < high",
+            )
+    lower, upper = robot.position_bounds
+    for name in ("start", "goal"):
+        position = getattr(robot, name)
+        if not all(lower <= coordinate <= upper for coordinate in position):
+            raise SettingsError(
+                sources["robot"],
+                f"robot.{name}",
+                list(position),
+                f"outside robot.position_bounds [{lower}, {upper}]^2, the planner's box (S6.1)",
+            )

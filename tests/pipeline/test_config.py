@@ -9,8 +9,9 @@ from pathlib import Path
 
 import pytest
 
+from envs2d.grid import Grid
 from envs2d.validation import ConfigError
-from pipeline.config import SettingsError, build_settings, group_sources
+from pipeline.config import SETTING_RANGES, SettingsError, build_settings, group_sources
 from pipeline.seeds import trial_seed
 from tests.pipeline.conftest import CONF_DIR, compose_plain
 
@@ -114,3 +115,75 @@ def test_robot_step_must_equal_world_step() -> None:
     """S6.2, S2.4: one planning step is one environment step, or the robot drifts from its model."""
     with pytest.raises(SettingsError, match=r"robot\.dt"):
         build_settings(compose_plain(["robot.dt=0.5"]))
+
+
+# ---------------------------------------------------------------------------- issue 13: ranges
+
+
+@pytest.mark.parametrize(
+    ("overrides", "key", "value"),
+    [
+        (["loop.max_steps=-5"], "loop.max_steps", "-5"),
+        (["loop.max_steps=0"], "loop.max_steps", "0"),
+        (["loop.dataset_steps=0"], "loop.dataset_steps", "0"),
+        (["robot.goal_tolerance=0"], "robot.goal_tolerance", "0.0"),
+        (["robot.control_bound=-0.03"], "robot.control_bound", "-0.03"),
+        (["robot.horizon=0"], "robot.horizon", "0"),
+        (["world.qp.step=0"], "world.qp.step", "0.0"),
+        (["world.substeps_per_step=0"], "world.substeps_per_step", "0"),
+        (["safety.restitution=1.5"], "safety.restitution", "1.5"),
+        (["gp.initial_lengthscale=0"], "gp.initial_lengthscale", "0.0"),
+        (["solver.feasibility_tol=0"], "solver.feasibility_tol", "0.0"),
+        (["solver.ipopt.max_iter=-1"], "solver.ipopt.max_iter", "-1"),
+        (["reachability.l_mu=[0.05,-1]"], "reachability.l_mu[1]", "-1.0"),
+        (["results_dir="], "results_dir", "''"),
+        (["planner.name=/some/absolute/path"], "planner.name", "'/some/absolute/path'"),
+        (["human.name=../../../escaped"], "human.name", "'../../../escaped'"),
+        (["env.name=env/1"], "env.name", "'env/1'"),
+        (["experiment_name=.."], "experiment_name", "'..'"),
+        (["loop.dataset_starts=[[0.3,0.3]]"], "loop.dataset_starts[0]", "[0.3, 0.3]"),
+        (["loop.dataset_starts=[[0.3,0.9]]"], "loop.dataset_starts[0]", "[0.3, 0.9]"),
+        (["robot.start=[0.9,0.0]"], "robot.start", "[0.9, 0.0]"),
+        (["robot.goal=[0.2,-0.5]"], "robot.goal", "[0.2, -0.5]"),
+        (["robot.position_bounds=[0.6,-0.1]"], "robot.position_bounds", "[0.6, -0.1]"),
+    ],
+)
+def test_out_of_range_values_are_refused_with_file_key_and_value(
+    overrides: list[str], key: str, value: str
+) -> None:
+    sources = group_sources({g: "x" for g in ("env", "human", "planner", "loop", "robot")})
+    with pytest.raises(SettingsError) as info:
+        build_settings(compose_plain(overrides), sources)
+    message = str(info.value)
+    assert "\n" not in message
+    assert f": {key}: " in message and f"(got {value})" in message, message
+    group = key.split(".")[0]
+    if group in ("env", "human", "planner", "loop", "robot"):
+        assert message.startswith(f"conf/{group}/x.yaml"), message
+
+
+def test_robot_may_start_and_aim_inside_the_obstacle() -> None:
+    """The robot ignores obstacles (S2.4 kinematic body, no obstacle constraint in S6.1)."""
+    settings = build_settings(compose_plain(["robot.start=[0.2,0.3]", "robot.goal=[0.3,0.25]"]))
+    box = settings.environment.obstacle_box(Grid(settings.world.grid))
+    assert box.contains(settings.planner.robot.start) and box.contains(settings.planner.robot.goal)
+
+
+def _numeric_leaves(node: object, prefix: str = "") -> list[str]:
+    if isinstance(node, dict):
+        return [k for name, v in node.items() for k in _numeric_leaves(v, f"{prefix}.{name}")]
+    if isinstance(node, list):
+        return [k for v in node for k in _numeric_leaves(v, prefix)]
+    if isinstance(node, int | float) and not isinstance(node, bool):
+        return [prefix.lstrip(".")]
+    return []
+
+
+def test_every_numeric_setting_has_a_range() -> None:
+    """A numeric setting added without a range fails here (pipeline.config.SETTING_RANGES)."""
+    plain = compose_plain()
+    checked_elsewhere = {"seed", "trial", "n_trials"}  # build_settings checks them itself
+    groups = [g for g in plain if isinstance(plain[g], dict) and g not in ("env", "human")]
+    leaves = {k for g in groups for k in _numeric_leaves(plain[g], g)}
+    missing = sorted(leaves - set(SETTING_RANGES) - checked_elsewhere)
+    assert missing == []
