@@ -18,7 +18,8 @@ Exit status:
   manifest, unreadable records (unless ``--skip-unreadable``), or records from more than one git
   commit / experiment, or configs that differ within one (env, behaviour, planner) beyond
   per-trial keys (unless ``--allow-mixed``, which analyses them and puts a warning section in
-  REPORT.md).
+  REPORT.md), or planners of one (env, behaviour, trial) that differ in seed or initial dataset
+  (never paired by the signed-rank tests; no option overrides this).
 """
 
 from __future__ import annotations
@@ -67,6 +68,7 @@ from analysis.report import (
     write_analysis_run,
     write_report,
 )
+from analysis.safety import positive_number
 from analysis.stats import SENSITIVITY_ZERO_METHODS, ZERO_METHOD, per_condition_tests, pooled_tests
 from analysis.tables import layout_from, table2_frame, table2_markdown, write_table2
 
@@ -124,9 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--omega-max",
-        type=float,
+        type=positive_number,
         default=None,
-        help="audit listing threshold (default: each record's)",
+        help="audit listing threshold, a number > 0 (default: each record's)",
     )
     return parser
 
@@ -212,6 +214,16 @@ def mixed_message(collection: Collection) -> str:
     return "\n".join(parts)
 
 
+def unpaired_message(collection: Collection) -> str:
+    """Error text naming every trial whose planners are not paired (S1.5)."""
+    parts = [
+        f"{len(collection.unpaired)} trial(s) whose planners did not see the same trial (seed "
+        "and initial dataset, S1.5); the signed-rank tests pair them, so nothing was analysed:"
+    ]
+    parts += [f"- {problem.message}" for problem in collection.unpaired]
+    return "\n".join(parts)
+
+
 def run(args: argparse.Namespace, command: str) -> int:
     """Run the whole analysis (I/O) and return the exit status."""
     root: Path = args.directory
@@ -223,6 +235,9 @@ def run(args: argparse.Namespace, command: str) -> int:
         return EXIT_INPUT
     if collection.mixed and not args.allow_mixed:
         print(f"error: {mixed_message(collection)}", file=sys.stderr)
+        return EXIT_INPUT
+    if collection.unpaired:
+        print(f"error: {unpaired_message(collection)}", file=sys.stderr)
         return EXIT_INPUT
     note = collection.completeness.sentence()
     trials = trials_frame(collection)

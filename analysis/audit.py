@@ -58,6 +58,7 @@ from analysis.safety import (
     RESTITUTION,
     ROBOT_MASS,
     SafetyParameters,
+    positive_number,
     safety_parameters,
 )
 from analysis.tables import order_envs, order_humans, order_planners
@@ -749,9 +750,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument(
         "--omega-max",
-        type=float,
+        type=positive_number,
         default=None,
-        help="listing threshold (default: each record's omega_max_judged)",
+        help="listing threshold, a number > 0 (default: each record's omega_max_judged)",
     )
     parser.add_argument(
         "--fail-on-unsafe", action="store_true", help="exit 1 on any unsafe collision"

@@ -263,6 +263,16 @@ def check_report(records: Path, report: Path, max_lines: int = MAX_LINES) -> Rep
     )
 
 
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: ``python -m analysis.check_report RECORDS REPORT_DIR`` (module docstring)."""
     parser = argparse.ArgumentParser(
@@ -272,7 +282,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("report", type=Path, help="the committed report directory")
     parser.add_argument(
         "--max-lines",
-        type=int,
+        type=_count,
         default=MAX_LINES,
         help=f"differing lines shown per file (default {MAX_LINES})",
     )

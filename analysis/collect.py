@@ -28,7 +28,7 @@ from analysis.records import (
     load_records,
     relative_path,
 )
-from records import BOOKKEEPING_KEYS, TrialKey, trial_dir
+from records import BOOKKEEPING_KEYS, PairingProblem, TrialKey, pairing_problems, trial_dir
 from records import config_differences as differing_keys
 
 KEY_COLUMNS = ("env", "human", "planner", "trial")
@@ -161,6 +161,9 @@ class Collection:
     problems: tuple[RecordProblem, ...]
     path_mismatches: tuple[PathMismatch, ...]
     mixed: tuple[MixedProvenance, ...]
+    unpaired: tuple[PairingProblem, ...] = ()
+    """Trials of one (env, behaviour, trial) whose planners differ in seed or initial dataset:
+    the signed-rank tests would pair trials that did not see the same trial (S1.5)."""
 
     @property
     def ok_records(self) -> list[LoadedRecord]:
@@ -342,6 +345,7 @@ def collect(loaded: LoadResult, manifest: LoadedManifest | None) -> Collection:
         problems=loaded.problems,
         path_mismatches=tuple(mismatches),
         mixed=tuple(find_mixed_provenance(list(chosen.values()))),
+        unpaired=tuple(pairing_problems(chosen.values())),
     )
 
 

@@ -62,7 +62,7 @@ from analysis.records import (
     parse_record,
     relative_path,
 )
-from analysis.safety import safety_parameters
+from analysis.safety import positive_number, safety_parameters
 
 FORMAT = "casi-compact-records"
 """Value of ``format`` in the marker file and in every condition file's header."""
@@ -115,27 +115,6 @@ def config_digest(config: Mapping[str, Any]) -> str:
         keys) it covers every key, so that a reassembled config is checked to be the original.
     """
     return hashlib.sha256(_canonical(config).encode()).hexdigest()
-
-
-def common_config(configs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """The top-level config entries that every config of a condition has, with equal values.
-
-    Parameters
-    ----------
-    configs
-        The configs of one condition's trials (at least one).
-
-    Returns
-    -------
-    dict
-        Key -> value, sorted by key.
-    """
-    first = configs[0]
-    return {
-        key: first[key]
-        for key in sorted(first)
-        if all(key in c and _canonical(c[key]) == _canonical(first[key]) for c in configs[1:])
-    }
 
 
 def _drop(node: Any, path: tuple[str, ...]) -> Any:
@@ -537,7 +516,7 @@ def _gzip(text: str) -> bytes:
 
 def _condition_text(sources: Sequence[_Source], out: Path, name: str) -> str:
     key = sources[0].record.key
-    common = common_config([s.record.config for s in sources])
+    common = records.common_config([s.record.config for s in sources])
     first_time = next((s.contacts.time for s in sources if s.contacts is not None), None)
     header = {
         "format": FORMAT,
@@ -704,7 +683,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     parser.add_argument(
         "--margin",
-        type=float,
+        type=positive_number,
         default=CONTACT_MARGIN,
         help=f"keep sub-steps closer than this, m (default {CONTACT_MARGIN:g})",
     )

@@ -7,6 +7,8 @@ sub-step closer than the collision distance).
 
 from __future__ import annotations
 
+import argparse
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -55,6 +57,18 @@ class SafetyParameters:
         """``Omega = (e + 1) ||vR - vH|| / (1/mR + 1/mH)`` (S5) of relative speeds."""
         reduced = 1.0 / self.robot_mass + 1.0 / self.human_mass
         return (self.restitution + 1.0) * np.asarray(relative_speed, dtype=float) / reduced
+
+
+def positive_number(text: str) -> float:
+    """Command-line value of a threshold or distance (``--omega-max``, ``--margin``): a finite
+    number > 0; anything else is a one-line usage error naming the option and the value."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0.0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
 
 
 def safety_parameters(config: Mapping[str, Any]) -> SafetyParameters:

@@ -70,6 +70,31 @@ def flatten(config: Any, prefix: str = "") -> dict[str, Any]:
     return {prefix: config}
 
 
+def common_config(configs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The top-level entries that every config has, with equal values (sorted by key).
+
+    Parameters
+    ----------
+    configs : sequence of Mapping
+        Resolved configs (at least one).
+
+    Returns
+    -------
+    dict
+        Key -> value.
+    """
+
+    def text(value: Any) -> str:
+        return json.dumps(value, sort_keys=True, separators=(",", ":"), default=_json_default)
+
+    first = configs[0]
+    return {
+        key: first[key]
+        for key in sorted(first)
+        if all(key in c and text(c[key]) == text(first[key]) for c in configs[1:])
+    }
+
+
 _ABSENT = object()
 
 

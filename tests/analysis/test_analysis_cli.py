@@ -193,6 +193,25 @@ def test_mixed_provenance_fatal_unless_allowed(
     assert "0123456789abcdef (1 records)" in report
 
 
+def test_unpaired_planners_are_refused_naming_the_trials(
+    sweep: synthetic.Sweep, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Trials of one (env, behaviour, trial) with another seed (a second sweep with another
+    base seed into the same folder) must not be paired by the signed-rank tests (S1.5)."""
+    path = synthetic.trial_dir(sweep.root, ("env1", "to_robot", "casi_03", 2)) / "record.json"
+    data = json.loads(path.read_text())
+    data["seed"] += 1
+    path.write_text(json.dumps(data))
+    assert main([str(sweep.root), "--out", str(tmp_path / "r")]) == EXIT_INPUT
+    err = capsys.readouterr().err
+    assert "1 trial(s) whose planners did not see the same trial" in err
+    assert (
+        "env1/to_robot/trial_02: planners differ in seed (ca: 12, casi_03: 13, casi_06: 12)" in err
+    )
+    assert not (tmp_path / "r").exists()
+    assert main([str(sweep.root), "--out", str(tmp_path / "r"), "--allow-mixed"]) == EXIT_INPUT
+
+
 def test_fig4_request(sweep: synthetic.Sweep, tmp_path: Path) -> None:
     out = tmp_path / "r"
     assert main([str(sweep.root), "--out", str(out), "--fig4", "env2,to_robot,3,4"]) == 0
