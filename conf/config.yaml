@@ -29,9 +29,9 @@ results_dir: results/${experiment_name}
 
 hydra:
   run:
-    dir: ${results_dir}/.hydra/run
+    dir: ${results_subdir:${results_dir},.hydra/run}   # refuses an empty results_dir
   sweep:
-    dir: ${results_dir}/.hydra/sweep
+    dir: ${results_subdir:${results_dir},.hydra/sweep}
     subdir: jobs             # one shared folder: the trial records are the per-job output
   output_subdir: null        # the trial record holds the resolved config; no per-job copies
   job:

@@ -9,8 +9,12 @@ marks a trial done for a resumed sweep.
 
 from __future__ import annotations
 
+import contextlib
+import json
+import os
+import socket
 import traceback
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -105,6 +109,32 @@ def write_trial(
     else:
         (directory / records.TRAJECTORY_FILE).unlink(missing_ok=True)
     return records.write_record(directory, record)
+
+
+@contextlib.contextmanager
+def running(settings: TrialSettings) -> Iterator[Path]:
+    """Mark the trial's folder as being run by this process while the block runs.
+
+    The marker (``.running``: pid, host, start time) is what tells a sweeper whose worker
+    died which trials that worker was running; it is removed when the block ends, also on an
+    exception, and is left behind only by a process that was killed.
+    """
+    marker = trial_dir(settings) / records.RUNNING_FILE
+    about = {"pid": os.getpid(), "host": socket.gethostname(), "started_at": utc_now()}
+    records.write_bytes_atomic(marker, json.dumps(about).encode())
+    try:
+        yield marker
+    finally:
+        marker.unlink(missing_ok=True)
+
+
+def read_running(directory: Path) -> dict[str, Any] | None:
+    """The running marker of a trial folder (:func:`running`), or None if it has none."""
+    try:
+        data = json.loads((directory / records.RUNNING_FILE).read_text())
+    except (OSError, ValueError):
+        return None
+    return data if isinstance(data, dict) else None
 
 
 #: Record fields that measure time or place, not what the trial computed.

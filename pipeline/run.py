@@ -3,9 +3,12 @@
     python -m pipeline.run env=env1 human=indep planner=casi_06 trial=0 results_dir=DIR
     python -m pipeline.run -m experiment=smoke
 
-A trial whose ``ok`` record already exists for the same config is skipped (resume); a trial
-that raises is recorded as ``failed`` and the sweep goes on. The sweeper's jobs name a chunk
-file of validated trial configs (``+chunk=PATH``, :mod:`pipeline.chunks`) and run its trials one
+A trial whose ``ok`` record already exists for the same config (and passes
+:func:`records.check_trial`) is skipped (resume); a trial that raises is recorded as ``failed``
+and the sweep goes on. A single trial (no ``-m``) holds the results folder's lock
+(:mod:`pipeline.lock`) while it runs and refuses to replace an ``ok`` record computed with
+another config unless ``hydra.sweeper.overwrite=true``. The sweeper's jobs name a chunk file
+of validated trial configs (``+chunk=PATH``, :mod:`pipeline.chunks`) and run its trials one
 after the other.
 
 A single trial ends with one line: where its record is, #Itr, collisions and status (or that it
@@ -41,7 +44,7 @@ from omegaconf.errors import OmegaConfBaseException  # noqa: E402
 
 import records  # noqa: E402
 from envs2d.validation import ConfigError  # noqa: E402
-from pipeline import chunks  # noqa: E402
+from pipeline import chunks, lock  # noqa: E402
 from pipeline import record as rec  # noqa: E402
 from pipeline.config import TrialSettings, blame, build_settings, group_sources  # noqa: E402
 from pipeline.trial import execute  # noqa: E402
@@ -51,7 +54,25 @@ EXIT_CONFIG = 2
 #: Exit status of a single trial that was recorded as failed.
 EXIT_FAILED = 1
 
+OVERWRITE_OPTION = "hydra.sweeper.overwrite=true"
+"""The override that lets a sweep or a trial replace results computed with another config."""
+
 log = logging.getLogger(__name__)
+
+
+class OverwriteRefused(RuntimeError):
+    """Running would replace results computed with another config; nothing was run."""
+
+
+def results_subdir(results_dir: Any, subdir: str) -> str:
+    """``RESULTS_DIR/SUBDIR`` for Hydra's own folders (conf/config.yaml); refuses an empty
+    ``results_dir`` before Hydra creates anything (it would write to ``/.hydra``)."""
+    if not isinstance(results_dir, str) or not results_dir.strip():
+        raise ValueError(f"results_dir: expected a folder name (got {results_dir!r})")
+    return f"{results_dir}/{subdir}"
+
+
+OmegaConf.register_new_resolver("results_subdir", results_subdir, replace=True)
 
 
 def settings_from_hydra(cfg: DictConfig) -> TrialSettings:
@@ -70,21 +91,68 @@ def settings_from_hydra(cfg: DictConfig) -> TrialSettings:
         raise blame(error, overrides) from error
 
 
+def overwrite_problem(settings: TrialSettings, found: records.TrialCheck) -> str | None:
+    """Why running ``settings`` would replace an ``ok`` record of another config (or None)."""
+    record = found.record
+    if found.state != "ok" or record is None:
+        return None
+    if record.config_hash == records.config_hash(settings.config):
+        return None
+    differences = records.config_differences(
+        record.config, settings.config, ignore=records.BOOKKEEPING_KEYS
+    )
+    what = records.describe_differences(differences) if differences else "its config_hash"
+    return f"{record.key}: its ok record was computed with another config: {what}"
+
+
 def run_one(settings: TrialSettings, skip_done: bool = True) -> dict[str, Any]:
     """Run a trial unless an ``ok`` record of the same config exists (and ``skip_done``)."""
     directory = rec.trial_dir(settings)
     if skip_done:
         found = records.check_trial(directory, settings.key)
-        if found.state == "ok" and found.record is not None:
-            if found.record.config_hash == records.config_hash(settings.config):
-                return {"status": "skipped", "dir": str(directory)}
-    record = execute(settings)
+        if found.state == "ok" and overwrite_problem(settings, found) is None:
+            return {"status": "skipped", "dir": str(directory)}
+    with rec.running(settings):
+        record = execute(settings)
     out: dict[str, Any] = {"status": record.status, "dir": str(directory)}
     if record.summary is not None:
         out.update(dataclasses.asdict(record.summary))
     elif record.error is not None:
         out["error"] = record.error.message
     return out
+
+
+def run_single(settings: TrialSettings, skip_done: bool, overwrite: bool) -> dict[str, Any]:
+    """One trial outside a sweep: under the results folder's lock, never replacing an ``ok``
+    record of another config unless ``overwrite``.
+
+    Raises
+    ------
+    pipeline.lock.ResultsLocked
+        A sweep or another trial is writing to the folder.
+    OverwriteRefused
+        The trial has an ok record computed with another config.
+    """
+    with lock.holding(settings.results_dir) as held:
+        if held.stale is not None:
+            log.warning(
+                "took over the stale lock of %s (that process is gone)", held.stale.describe()
+            )
+        directory = rec.trial_dir(settings)
+        for leftover in records.leftover_files(settings.results_dir):
+            if leftover.parent == directory:
+                log.warning("removing %s, left by a process that was killed", leftover)
+                leftover.unlink(missing_ok=True)
+        found = records.check_trial(directory, settings.key)
+        problem = overwrite_problem(settings, found)
+        if problem is not None and not overwrite:
+            raise OverwriteRefused(
+                f"{problem}. Nothing was run: pass {OVERWRITE_OPTION} to replace it, "
+                "or write to another results_dir."
+            )
+        if found.state == "invalid":
+            log.warning("recomputing %s: %s", settings.key, found.reason)
+        return run_one(settings, skip_done)
 
 
 def trial_line(result: Mapping[str, Any]) -> str:
@@ -128,11 +196,14 @@ def _single_run() -> bool:
 @hydra.main(version_base="1.3", config_path="../conf", config_name="config")
 def main(cfg: DictConfig) -> dict[str, Any]:
     """Run the trial that ``cfg`` describes."""
-    # hydra.sweeper.skip_done=false forces a rerun of finished trials (the sweeper's option).
-    skip_done = True
+    # hydra.sweeper.skip_done=false forces a rerun of finished trials, and
+    # hydra.sweeper.overwrite=true lets a trial replace an ok record of another config (the
+    # sweeper's options; a sweep checks them itself before any job starts).
+    skip_done, overwrite = True, False
     if HydraConfig.initialized():
         hydra_node = cast(DictConfig, HydraConfig.get())
         skip_done = bool(OmegaConf.select(hydra_node, "sweeper.skip_done", default=True))
+        overwrite = bool(OmegaConf.select(hydra_node, "sweeper.overwrite", default=False))
     if chunks.CHUNK_KEY in cfg:
         return run_chunk(Path(str(cfg[chunks.CHUNK_KEY])), skip_done)
     try:
@@ -143,7 +214,11 @@ def main(cfg: DictConfig) -> dict[str, Any]:
         # Raised here, Hydra would first print "Error executing job with overrides: ...".
         print(f"error: {error}", file=sys.stderr, flush=True)
         raise SystemExit(EXIT_CONFIG) from None
-    result = run_one(settings, skip_done)
+    result = (
+        run_single(settings, skip_done, overwrite)
+        if _single_run()
+        else run_one(settings, skip_done)
+    )
     log.info("%s", result)
     if _single_run():
         print(trial_line(result), flush=True)
@@ -165,7 +240,8 @@ def _first_line(text: object) -> str:
 
 
 def short_error(error: BaseException) -> str | None:
-    """One or two lines for an invalid config or override; None for any other exception.
+    """One or two lines for an invalid config or override, or a refusal (the results folder is
+    locked, or would be overwritten); None for any other exception.
 
     Parameters
     ----------
@@ -177,7 +253,7 @@ def short_error(error: BaseException) -> str | None:
     str or None
         ``error: ...`` naming the file (or "command line"), the key and the value.
     """
-    if isinstance(error, ConfigError):
+    if isinstance(error, ConfigError | lock.ResultsLocked | OverwriteRefused):
         return f"error: {error}"
     # The sweeper's pre-flight error (its own text). Matched by name: Hydra's plugin discovery
     # imports the sweeper module itself, so its class is not the one an import here would see.

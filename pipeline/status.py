@@ -26,13 +26,17 @@ Every expected trial is in exactly one state:
     consistent with its trajectory or its own steps (never written by this code; listed with
     the reason).
 
-Records under ``DIR`` whose trial is not in the manifest are counted as ``unexpected``.
+Records under ``DIR`` whose trial is not in the manifest are counted as ``unexpected``. Trials
+of one (env, behaviour, trial) whose planners do not share the seed and the initial dataset are
+listed as unpaired (:func:`records.pairing_problems`: the signed-rank tests need them paired);
+temporary files and running markers are listed too: writes in progress while a sweep runs, or
+leftovers of a killed run (the next sweep removes them).
 
 A finished run kept as compact records (docs/records.md), such as the committed
 ``results/paper/records``, is counted the same way from its condition files: ``DIR`` may be the
 compact directory itself or the folder that holds it as ``records/`` (so ``make status
-EXP=paper`` counts the committed run on a fresh clone). Only each trial's key and status are
-read here; ``python -m analysis`` reads and checks the records in full.
+EXP=paper`` counts the committed run on a fresh clone); the records are read through the schema
+and checked for pairing, while ``python -m analysis`` checks them in full (the audit).
 """
 
 from __future__ import annotations
@@ -92,6 +96,10 @@ class SweepStatus:
     """Planners in manifest order."""
     compact: bool = False
     """The records were read from a compact directory (a finished run, docs/records.md)."""
+    unpaired: tuple[str, ...] = field(default=())
+    """One line per (env, behaviour, trial) whose planners differ in seed or dataset."""
+    leftovers: tuple[Path, ...] = field(default=())
+    """Temporary files and running markers under the folder."""
 
     def counts(self, planner: str | None = None) -> dict[str, int]:
         """Number of trials per state, for one planner or (None) for all."""
@@ -120,6 +128,8 @@ class SweepStatus:
             "total": self.counts(),
             "per_planner": {p: self.counts(p) for p in self.planners},
             "n_unexpected": self.n_unexpected,
+            "unpaired": list(self.unpaired),
+            "leftovers": [str(p) for p in self.leftovers],
             "failures": [
                 {"key": t.label, "error": t.error}
                 for t in self.trials
@@ -162,72 +172,59 @@ def compact_directory(results_dir: Path) -> Path | None:
     return None
 
 
-def compact_states(root: Path) -> dict[records.TrialKey, tuple[str, str | None]]:
-    """State and error line of every trial line in a compact directory's condition files.
+def compact_records(root: Path) -> list[records.TrialRecord]:
+    """Every trial record in a compact directory's condition files, read through the schema.
 
     Parameters
     ----------
     root : Path
-        A compact directory (holds ``compact.json``).
+        A compact directory (holds ``compact.json``; format in docs/records.md: per file a
+        header line with the config the file's trials share, then one trial a line).
 
     Returns
     -------
-    dict
-        Trial key -> (``ok`` | ``failed`` | ``unreadable``, first line of the error or None).
+    list of records.TrialRecord
 
     Raises
     ------
     ValueError
-        The marker cannot be read (the message names the file).
+        The marker or a condition file cannot be read, or a record does not follow the schema
+        (the message names the file).
     """
     marker_path = root / COMPACT_MARKER
     try:
         files = json.loads(marker_path.read_text(encoding="utf-8"))["files"]
     except (OSError, ValueError, KeyError, TypeError) as error:
         raise ValueError(f"{marker_path}: not a compact-records marker ({error})") from error
-    states: dict[records.TrialKey, tuple[str, str | None]] = {}
+    out: list[records.TrialRecord] = []
     for name in files:
         path = root / name
         try:
             with gzip.open(path, "rt", encoding="utf-8") as stream:
-                next(stream, None)  # line 1: the condition's header
+                common = json.loads(next(stream))["config_common"]
                 for line in stream:
-                    record = json.loads(line)["record"]
-                    entry = record["key"]
-                    key = records.TrialKey(
-                        str(entry["env"]),
-                        str(entry["human"]),
-                        str(entry["planner"]),
-                        int(entry["trial"]),
-                    )
-                    status = record.get("status")
-                    if status == records.STATUS_OK:
-                        states[key] = ("ok", None)
-                    elif status == records.STATUS_FAILED:
-                        why = record.get("error") or {}
-                        states[key] = (
-                            "failed",
-                            _error_line(
-                                records.TrialError(
-                                    str(why.get("type", "Error")),
-                                    str(why.get("message", "")),
-                                    "",
-                                )
-                            ),
-                        )
-        except (OSError, ValueError, KeyError, TypeError, EOFError) as error:
+                    trial = json.loads(line)
+                    document = {**trial["record"], "config": {**common, **trial["config_own"]}}
+                    out.append(records.TrialRecord.from_json(document, path))
+        except (OSError, ValueError, KeyError, TypeError, EOFError, StopIteration) as error:
             raise ValueError(f"{path}: cannot read its trial lines ({error})") from error
-    return states
+    return out
 
 
 def _compact_status(root: Path) -> SweepStatus:
     manifest = read_manifest(root)
-    found = compact_states(root)
+    found = {r.key: r for r in compact_records(root)}
     states: list[TrialState] = []
     planners: dict[str, None] = {}
     for key in manifest.trials:
         planners[key.planner] = None
-        state, error = found.get(key, ("missing", None))
+        record = found.get(key)
+        if record is None:
+            state, error = "missing", None
+        elif record.status == records.STATUS_OK:
+            state, error = "ok", None
+        else:
+            state, error = "failed", _error_line(record.error)
         states.append(TrialState(key.env, key.human, key.planner, key.trial, state, error))
     return SweepStatus(
         results_dir=root,
@@ -238,6 +235,7 @@ def _compact_status(root: Path) -> SweepStatus:
         n_unexpected=len(set(found) - set(manifest.trials)),
         planners=tuple(planners),
         compact=True,
+        unpaired=tuple(p.message for p in records.pairing_problems(found.values())),
     )
 
 
@@ -276,11 +274,15 @@ def sweep_status(results_dir: str | Path) -> SweepStatus:
     states: list[TrialState] = []
     directories: set[Path] = set()
     planners: dict[str, None] = {}
+    found: list[records.TrialRecord] = []
     for key in manifest.trials:
         planners[key.planner] = None
         directory = records.trial_dir(root, key)
         directories.add(directory)
-        state, error = _state(records.check_trial(directory, key), finished)
+        check = records.check_trial(directory, key)
+        if check.state in ("ok", "failed") and check.record is not None:
+            found.append(check.record)
+        state, error = _state(check, finished)
         states.append(TrialState(key.env, key.human, key.planner, key.trial, state, error))
     return SweepStatus(
         results_dir=root,
@@ -290,6 +292,8 @@ def sweep_status(results_dir: str | Path) -> SweepStatus:
         trials=tuple(states),
         n_unexpected=_count_unexpected(root, directories),
         planners=tuple(planners),
+        unpaired=tuple(p.message for p in records.pairing_problems(found)),
+        leftovers=tuple(records.leftover_files(root)),
     )
 
 
@@ -321,6 +325,16 @@ def format_status(status: SweepStatus) -> str:
         lines.append("  ".join(cells))
     if status.n_unexpected:
         lines += ["", f"{status.n_unexpected} record(s) under the folder are not in the manifest"]
+    if status.unpaired:
+        lines += ["", f"{len(status.unpaired)} trial(s) whose planners are not paired (S1.5):"]
+        lines += [f"  {line}" for line in status.unpaired[:20]]
+    if status.leftovers:
+        lines += [
+            "",
+            f"{len(status.leftovers)} temporary file(s) or running marker(s): writes in progress,"
+            " or left by a killed run (the next sweep removes them):",
+        ]
+        lines += [f"  {p}" for p in status.leftovers[:20]]
     bad = [t for t in status.trials if t.state in ("failed", "unreadable")]
     if bad:
         lines += ["", f"{len(bad)} failed or unreadable:"]

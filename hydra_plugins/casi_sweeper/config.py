@@ -27,6 +27,10 @@ class TrialSweeperConf:
     skip_done: bool = True
     # Pre-flight only: validate every job, write the manifest, print what would run, run none.
     dry_run: bool = False
+    # Let the sweep replace results computed with another config: the folder's manifest of
+    # another experiment or shared config, and ok records of trials whose config changed
+    # (which are then recomputed). Without it such a sweep refuses, naming the differing keys.
+    overwrite: bool = False
 
 
 ConfigStore.instance().store(

@@ -1,12 +1,22 @@
-"""The study's sweeper: Hydra's basic sweeper plus pre-flight, manifest, resume and progress.
+"""The study's sweeper: Hydra's basic sweeper plus pre-flight, lock, manifest, resume, recovery.
 
-Before any trial starts it composes the config of every job, validates it with
+Before any trial starts it composes the config of every job and validates it with
 :func:`pipeline.config.build_settings` (a bad override fails here, naming the file, key and
-value), writes ``DIR/manifest.json`` and drops the trials whose ``ok`` record already exists for
-the same config. The rest go to the configured launcher (local joblib workers by default, or
-Ray / Slurm, docs/cluster.md) in batches, with a progress line after each batch and a summary
-in ``DIR/sweep_summary.json`` at the end. ``hydra.sweeper.dry_run=true`` stops after the
-pre-flight and the manifest and prints what would run.
+value), and checks the launch options. Then, holding the results folder's lock
+(:mod:`pipeline.lock`: a second sweep into the folder refuses at once, naming the holder), it
+
+* refuses, naming the differing keys, a sweep whose config differs from the folder's manifest
+  (other than by the trials it adds) or that would replace an ``ok`` record computed with
+  another config, unless ``hydra.sweeper.overwrite=true``;
+* checks every trial that has a record (:func:`records.check_trial`): an ``ok`` record of the
+  same config that passes is done; one that does not is recomputed, with the reason printed;
+* removes the temporary files and running markers that a killed run left behind, and says so;
+* writes ``DIR/manifest.json`` (the folder's whole grid: the earlier trials and the new ones).
+
+The rest go to the configured launcher (local joblib workers by default, or Ray / Slurm,
+docs/cluster.md) in batches, with a summary in ``DIR/sweep_summary.json`` at the end.
+``hydra.sweeper.dry_run=true`` stops after the pre-flight and the manifest and prints what would
+run.
 
 Composing 1350 configs one by one costs most of a minute, so jobs that differ only in ``trial``
 share one composition: the trial index changes nothing else in the config.
@@ -16,6 +26,11 @@ of an (environment, behaviour, trial) run back to back in one process and share 
 dataset and GP fit, and a job's set-up is paid once per chunk instead of once per trial. The
 chunks' trial configs are the ones composed here; each trial still writes its own record.
 Progress is reported while the jobs run, from the records that appear.
+
+A worker process that dies (SIGKILL, out of memory) ends the launcher's batch: the trials that
+finished keep their records, the one whose worker died gets a ``failed`` record naming the
+signal (its running marker, :func:`pipeline.record.running`, says which it was), and the sweep
+goes on. A sweep with any failed trial exits 1 after its summary.
 """
 
 import contextlib
@@ -23,6 +38,7 @@ import dataclasses
 import logging
 import multiprocessing
 import os
+import re
 import shutil
 import threading
 import time
@@ -40,11 +56,22 @@ from omegaconf import OmegaConf
 
 import records
 from envs2d.validation import ConfigError
-from pipeline import chunks
-from pipeline.config import TrialSettings, blame, build_settings, group_sources
-from pipeline.manifest import new_manifest
+from pipeline import chunks, lock
+from pipeline import record as rec
+from pipeline.config import (
+    AT_LEAST_ONE,
+    POSITIVE,
+    Range,
+    SettingsError,
+    TrialSettings,
+    blame,
+    build_settings,
+    group_sources,
+)
+from pipeline.manifest import manifest_conflicts, merged, new_manifest, shared_config
 from pipeline.progress import progress_text
 from pipeline.provenance import utc_now
+from pipeline.run import OVERWRITE_OPTION, overwrite_problem
 from records import TrialKey
 
 log = logging.getLogger(__name__)
@@ -60,10 +87,24 @@ CHUNK_DIR = "chunks"
 PARALLEL_PREFLIGHT_GROUPS = 8
 #: Jobs listed one by one by a dry run (``hydra.sweeper.dry_run=true``).
 DRY_RUN_SHOWN = 10
+#: Refusals listed one by one before the rest are counted.
+LISTED = 10
+#: Where launch options come from, for error messages.
+LAUNCH_SOURCE = "the sweep's launch options (a command-line override or conf/hydra/launcher)"
+#: Launch options that are counts of jobs, workers or CPUs, and their ranges. joblib's n_jobs
+#: also takes its default -1, "one worker per core".
+LAUNCH_RANGES: dict[str, tuple[Range, bool]] = {
+    "hydra.sweeper.max_batch_size": (AT_LEAST_ONE, True),
+    "hydra.launcher.n_jobs": (AT_LEAST_ONE, True),
+    "hydra.launcher.array_parallelism": (AT_LEAST_ONE, True),
+    "hydra.launcher.num_cpus": (POSITIVE, False),
+}
+"""Key -> (range, whether the value must be an integer)."""
 
 
 class SweepConfigError(ValueError):
-    """A job of the sweep is invalid; raised before any trial starts."""
+    """A job of the sweep is invalid, or the sweep would overwrite results; raised before any
+    trial starts."""
 
 
 #: A validated job: its overrides, settings and config-file sources.
@@ -128,6 +169,16 @@ class PlannedTrial:
         return self.settings.key
 
 
+@dataclass(frozen=True)
+class JobOutcome:
+    """How one trial of the sweep ended."""
+
+    trial: PlannedTrial
+    status: str
+    """``ok``, ``failed`` or ``skipped`` (the job found the trial done)."""
+    error: str | None = None
+
+
 class _SearchPathGlobLoader:
     """Hydra's config loader, with ``glob(...)`` also listing the run's ``hydra.searchpath``.
 
@@ -168,6 +219,23 @@ def _trial_of(overrides: Sequence[str]) -> int | None:
     return None
 
 
+def _listed(lines: Sequence[str]) -> str:
+    shown = [f"  {line}" for line in lines[:LISTED]]
+    if len(lines) > LISTED:
+        shown.append(f"  ... and {len(lines) - LISTED} more")
+    return "\n".join(shown)
+
+
+def death_of(error: BaseException) -> str:
+    """The signal or exit code that ended a worker, as the launcher reported it."""
+    text = str(error)
+    signals = sorted(set(re.findall(r"SIG[A-Z0-9]+(?:\(-?\d+\))?", text)))
+    if signals:
+        return ", ".join(signals)
+    first = text.strip().splitlines()[0] if text.strip() else ""
+    return f"{type(error).__name__}: {first}" if first else type(error).__name__
+
+
 class TrialSweeper(BasicSweeper):
     """See the module docstring; configured by ``hydra/sweeper=trials``."""
 
@@ -178,11 +246,16 @@ class TrialSweeper(BasicSweeper):
         skip_done: bool = True,
         dry_run: bool = False,
         chunking: bool = True,
+        overwrite: bool = False,
     ) -> None:
         super().__init__(max_batch_size=max_batch_size, params=params)
         self.skip_done = skip_done
         self.dry_run = dry_run
         self.chunking = chunking
+        self.overwrite = overwrite
+        self._n_jobs = 0
+        """Launcher jobs of this sweep so far (their numbers and chunk file names)."""
+        self._chunk_path: Path | None = None
         self.command_line: list[str] = []
         """The overrides given on the command line (an invalid value is blamed on them)."""
 
@@ -233,7 +306,7 @@ class TrialSweeper(BasicSweeper):
         return out
 
     def plan(self, jobs: Sequence[Sequence[str]]) -> list[PlannedTrial]:
-        """Validate every job and find the trials already done; raise before anything runs."""
+        """Validate every job; raise before anything runs (reads and writes no results)."""
         groups: dict[tuple[str, ...], list[tuple[int, Sequence[str]]]] = {}
         for number, job in enumerate(jobs, start=1):
             group = tuple(o for o in job if not o.startswith("trial="))
@@ -253,16 +326,28 @@ class TrialSweeper(BasicSweeper):
                     f"jobs {' '.join(seen[key])} and {' '.join(job)} are the same trial {key}"
                 )
             seen[key] = tuple(job)
-            directory = records.trial_dir(settings.results_dir, key)
-            found = records.check_trial(directory, key)
-            done = (
-                self.skip_done
-                and found.state == "ok"
-                and found.record is not None
-                and found.record.config_hash == records.config_hash(settings.config)
-            )
-            planned.append(PlannedTrial(tuple(job), settings, directory, done, sources))
+            try:
+                directory = records.trial_dir(settings.results_dir, key)
+            except records.LayoutError as error:
+                raise SweepConfigError(
+                    f"job {' '.join(job)}: {error}; no trial was started"
+                ) from error
+            planned.append(PlannedTrial(tuple(job), settings, directory, False, sources))
         return planned
+
+    def check_launch_options(self) -> None:
+        """Batch size and counts of workers and CPUs in range (:data:`LAUNCH_RANGES`)."""
+        assert self.config is not None
+        for key, (allowed, integer) in LAUNCH_RANGES.items():
+            value = OmegaConf.select(self.config, key, default=None)
+            if value is None or (key == "hydra.launcher.n_jobs" and value == -1):
+                continue
+            kind = int if integer else int | float
+            if isinstance(value, bool) or not isinstance(value, kind) or not allowed.admits(value):
+                wanted = f"{'an integer' if integer else 'a number'} {allowed}"
+                if key == "hydra.launcher.n_jobs":
+                    wanted += " or -1 (one worker per core)"
+                raise SettingsError(LAUNCH_SOURCE, key, value, f"expected {wanted}")
 
     # ------------------------------------------------------------------ sweep
 
@@ -282,6 +367,95 @@ class TrialSweeper(BasicSweeper):
             return parallelism
         return os.cpu_count() or 1
 
+    # ------------------------------------------------------------------ under the lock
+
+    def _remove_leftovers(self, results_dir: Path) -> None:
+        """Temporary files and running markers: nobody else writes here while we hold the lock."""
+        leftovers = records.leftover_files(results_dir)
+        for path in leftovers:
+            path.unlink(missing_ok=True)
+        if leftovers:
+            log.warning(
+                "removed %d file(s) left by a run that was killed mid-write or mid-trial:\n%s",
+                len(leftovers),
+                _listed([str(p) for p in leftovers]),
+            )
+
+    def resume(self, planned: Sequence[PlannedTrial]) -> list[PlannedTrial]:
+        """Mark the trials that are done; say why a record is recomputed; refuse overwrites.
+
+        Raises
+        ------
+        SweepConfigError
+            A trial's ``record.json`` is not a file (it cannot be replaced), or (without
+            ``overwrite``) an ``ok`` record was computed with another config.
+        """
+        out: list[PlannedTrial] = []
+        blocked: list[str] = []
+        conflicts: list[str] = []
+        for p in planned:
+            path = p.directory / records.RECORD_FILE
+            if path.is_symlink() or (path.exists() and not path.is_file()):
+                blocked.append(f"{path} is not a file")
+                continue
+            found = records.check_trial(p.directory, p.key)
+            problem = overwrite_problem(p.settings, found)
+            if problem is not None:
+                conflicts.append(problem)
+            elif found.state == "invalid":
+                log.warning("recomputing %s: %s", p.key, found.reason)
+            done = self.skip_done and found.state == "ok" and problem is None
+            out.append(dataclasses.replace(p, done=done))
+        if blocked:
+            raise SweepConfigError(
+                f"{len(blocked)} trial record(s) cannot be written; nothing was run; "
+                f"remove them:\n{_listed(blocked)}"
+            )
+        if conflicts and not self.overwrite:
+            raise SweepConfigError(
+                f"{len(conflicts)} ok record(s) were computed with another config; nothing was "
+                f"run. Pass {OVERWRITE_OPTION} to recompute and replace them, or write to "
+                f"another results_dir:\n{_listed(conflicts)}"
+            )
+        for line in conflicts:
+            log.warning("will replace (%s): %s", OVERWRITE_OPTION, line)
+        return out
+
+    def manifest_for(
+        self, results_dir: Path, experiment: str, planned: Sequence[PlannedTrial]
+    ) -> records.Manifest:
+        """The manifest to write: this sweep's, extended by the folder's earlier trials.
+
+        Raises
+        ------
+        SweepConfigError
+            (without ``overwrite``) The folder holds another experiment or another shared
+            config; the message names the differing keys.
+        """
+        new = new_manifest(
+            experiment,
+            [p.key for p in planned],
+            shared_config([p.settings.config for p in planned]),
+        )
+        old = records.read_manifest(results_dir)
+        if old is None:
+            return new
+        conflicts = manifest_conflicts(old, new)
+        if not conflicts:
+            return merged(old, new)
+        where = results_dir / records.MANIFEST_FILE
+        if not self.overwrite:
+            raise SweepConfigError(
+                f"{where} describes another sweep; this one differs in "
+                f"{'; '.join(conflicts)}. Nothing was run. Pass {OVERWRITE_OPTION} to replace "
+                "the manifest (and recompute the trials whose config changed), or write to "
+                "another results_dir."
+            )
+        log.warning("replacing %s (%s): %s", where, OVERWRITE_OPTION, "; ".join(conflicts))
+        return new
+
+    # ------------------------------------------------------------------ running
+
     def _jobs(self, trials: Sequence[PlannedTrial], workers: int) -> list[list[PlannedTrial]]:
         """The launcher jobs of a batch: chunks of whole units (or one trial each, unchunked).
 
@@ -298,6 +472,129 @@ class TrialSweeper(BasicSweeper):
         sweep_dir = Path(str(OmegaConf.select(self.config, "hydra.sweep.dir"))).resolve()
         stamp = utc_now().replace(":", "").replace("-", "").replace(".", "")
         return sweep_dir / CHUNK_DIR / f"{stamp}_{os.getpid()}"
+
+    def _outcome_on_disk(self, p: PlannedTrial, since: float) -> JobOutcome | None:
+        """The outcome a job wrote to its trial folder at or after ``since`` (None if none)."""
+        path = p.directory / records.RECORD_FILE
+        try:
+            if path.stat().st_mtime < since:
+                return None
+        except OSError:
+            return None
+        found = records.check_trial(p.directory, p.key)
+        if found.state == "ok":
+            return JobOutcome(p, records.STATUS_OK)
+        if found.state == "failed" and found.record is not None and found.record.error:
+            return JobOutcome(p, records.STATUS_FAILED, found.record.error.message)
+        return None
+
+    def _worker_died(self, p: PlannedTrial, error: BaseException) -> JobOutcome:
+        """Write the ``failed`` record of a trial whose worker process died while running it."""
+        marker = rec.read_running(p.directory) or {}
+        death = death_of(error)
+        message = (
+            f"the worker process running this trial (pid {marker.get('pid', '?')} on "
+            f"{marker.get('host', '?')}) died: {death}. A kill by the out-of-memory killer or "
+            "a crash in native code ends a worker this way; rerun the sweep to retry it"
+        )
+        cause = records.TrialError(
+            type="WorkerDied", message=message, traceback=f"{type(error).__name__}: {error}"
+        )
+        started = str(marker.get("started_at") or utc_now())
+        rec.write_trial(p.settings, rec.failed_record(p.settings, cause, started, None))
+        (p.directory / records.RUNNING_FILE).unlink(missing_ok=True)
+        log.error("%s: %s", p.key, message)
+        return JobOutcome(p, records.STATUS_FAILED, message)
+
+    def _launch(self, trials: Sequence[PlannedTrial], workers: int) -> list[JobOutcome]:
+        """Run some trials as chunk jobs; if a worker dies, recover (:meth:`_recover`)."""
+        assert self.launcher is not None and self.config is not None
+        assert self._chunk_path is not None
+        jobs = self._jobs(trials, workers)
+        job_overrides = []
+        for number, chunk in enumerate(jobs, start=self._n_jobs):
+            path = self._chunk_path / f"chunk_{number:05d}.json"
+            chunks.write_chunk(path, [(p.settings.config, p.sources) for p in chunk])
+            job_overrides.append([*chunk[0].overrides, chunks.chunk_override(path)])
+        for p in trials:  # a marker left by an earlier death in this sweep
+            (p.directory / records.RUNNING_FILE).unlink(missing_ok=True)
+        since = time.time()
+        first = self._n_jobs
+        self._n_jobs += len(jobs)
+        try:
+            results = self.launcher.launch(job_overrides, initial_job_idx=first)
+        except Exception as died:  # a worker died: joblib's TerminatedWorkerError, Ray's ...
+            return self._recover(trials, died, since, workers)
+        finally:
+            # A launcher that runs jobs in this process (joblib with n_jobs=1) applies each
+            # job's logging config (WARNING and up) to the root logger; restore the sweep's,
+            # so the progress lines are not swallowed.
+            configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
+        outcomes: list[JobOutcome] = []
+        for chunk, r in zip(jobs, results, strict=True):
+            value = r.return_value if r.status == JobStatus.COMPLETED else None
+            per_trial = value.get("trials") if isinstance(value, dict) else None
+            if not (isinstance(per_trial, list) and len(per_trial) == len(chunk)):
+                # The job raised or its worker died (a Ray crash ends the task, not the batch).
+                error = r._return_value
+                if not isinstance(error, BaseException):
+                    error = RuntimeError(repr(error))
+                outcomes += self._recover(chunk, error, since, workers)
+                continue
+            for p, result in zip(chunk, per_trial, strict=True):
+                status = result.get("status")
+                if status in (records.STATUS_OK, "skipped"):
+                    outcomes.append(JobOutcome(p, str(status)))
+                else:
+                    outcomes.append(JobOutcome(p, records.STATUS_FAILED, str(result.get("error"))))
+        # The JobReturns (each holding a full composed config) are dropped here: kept for
+        # 1350 jobs they grew the sweep's main process by ~300 MB.
+        del results
+        return outcomes
+
+    def _recover(
+        self, trials: Sequence[PlannedTrial], error: BaseException, since: float, workers: int
+    ) -> list[JobOutcome]:
+        """A worker died and the launcher gave up the trials: keep what finished, find the
+        trial(s) that were running (their markers, :func:`pipeline.record.running`), go on.
+
+        One trial given, or one trial running: that trial's worker died; it gets a ``failed``
+        record naming the signal. Several running (a dying worker takes the batch's other
+        workers with it), or none identified: each unfinished trial runs again alone, so that a
+        second death is attributed exactly. The trials not started run again together.
+        """
+        log.warning(
+            "a worker process died while running %d trial(s) (%s); recovering",
+            len(trials),
+            death_of(error),
+        )
+        outcomes: dict[TrialKey, JobOutcome] = {}
+        running: list[PlannedTrial] = []
+        waiting: list[PlannedTrial] = []
+        for p in trials:
+            finished = self._outcome_on_disk(p, since)
+            if finished is not None:  # its record is written last: the trial completed
+                (p.directory / records.RUNNING_FILE).unlink(missing_ok=True)
+                outcomes[p.key] = finished
+            elif (p.directory / records.RUNNING_FILE).exists():
+                running.append(p)
+            else:
+                waiting.append(p)
+        rerun: list[list[PlannedTrial]]
+        if len(trials) == 1 or len(running) == 1:
+            for p in trials if len(trials) == 1 else running:
+                outcomes[p.key] = self._worker_died(p, error)
+            rerun = [waiting] if waiting and len(trials) > 1 else []
+        elif running:
+            rerun = [*([p] for p in running), *([waiting] if waiting else [])]
+        else:
+            rerun = [[p] for p in waiting]
+        for group in rerun:
+            for outcome in self._launch(group, workers):
+                outcomes[outcome.trial.key] = outcome
+        return [outcomes[p.key] for p in trials]
+
+    # ------------------------------------------------------------------ sweep
 
     def _report_dry_run(self, experiment: str, planned: Sequence[PlannedTrial]) -> None:
         pending = [p for p in planned if not p.done]
@@ -336,19 +633,47 @@ class TrialSweeper(BasicSweeper):
         (jobs,) = self.split_arguments(overrides, None)
 
         tic = time.perf_counter()
+        try:
+            self.check_launch_options()
+        except ConfigError as error:
+            raise blame(error, [str(o) for o in hydra_overrides]) from None
         planned = self.plan(jobs)
         results_dirs = {p.settings.results_dir for p in planned}
         if len(results_dirs) != 1:
             raise SweepConfigError(f"one sweep must write to one results_dir, got {results_dirs}")
         (results_dir,) = results_dirs
         experiment = planned[0].settings.experiment
-        records.write_manifest(results_dir, new_manifest(experiment, [p.key for p in planned]))
+        with lock.holding(results_dir) as held:
+            if held.stale is not None:
+                log.warning(
+                    "took over the stale lock of %s (that process is gone)", held.stale.describe()
+                )
+            manifest = self.manifest_for(results_dir, experiment, planned)
+            planned = self.resume(planned)
+            self._remove_leftovers(results_dir)
+            records.write_manifest(results_dir, manifest)
+            summary = self._run(
+                results_dir, experiment, planned, started, time.perf_counter() - tic
+            )
+        if summary and summary["n_failed"]:
+            raise SystemExit(1)
+        return summary
+
+    def _run(
+        self,
+        results_dir: Path,
+        experiment: str,
+        planned: Sequence[PlannedTrial],
+        started: float,
+        preflight: float,
+    ) -> dict[str, Any]:
+        assert self.config is not None
         pending = [p for p in planned if not p.done]
-        preflight = time.perf_counter() - tic
         if self.dry_run:
             log.info("pre-flight %.1f s; manifest in %s", preflight, results_dir)
             self._report_dry_run(experiment, planned)
-            return []
+            return {}
+        workers = self._n_workers()
         log.info(
             "%s: %d trials (%d already done), %d to run on %d workers; pre-flight %.1f s; "
             "results in %s",
@@ -356,53 +681,35 @@ class TrialSweeper(BasicSweeper):
             len(planned),
             len(planned) - len(pending),
             len(pending),
-            self._n_workers(),
+            workers,
             preflight,
             results_dir,
         )
-
-        workers = self._n_workers()
-        chunk_dir = self._chunk_dir()
+        self._chunk_path = self._chunk_dir()
+        self._n_jobs = 0
         # max_batch_size: trials per launch (a progress line after each); default: all at once.
         batch_size = self.max_batch_size or max(len(pending), 1)
-        n_ok = n_failed = n_skipped = n_jobs = 0
+        n_ok = n_failed = n_skipped = 0
         failures: list[dict[str, Any]] = []
         run_started = time.perf_counter()
         progress = _Progress(pending)
         progress.start()
         try:
             for start in range(0, len(pending), batch_size):
-                batch = self._jobs(pending[start : start + batch_size], workers)
-                job_overrides = []
-                for number, trials in enumerate(batch, start=n_jobs):
-                    path = chunk_dir / f"chunk_{number:05d}.json"
-                    chunks.write_chunk(path, [(p.settings.config, p.sources) for p in trials])
-                    job_overrides.append([*trials[0].overrides, chunks.chunk_override(path)])
-                results = self.launcher.launch(job_overrides, initial_job_idx=n_jobs)
-                n_jobs += len(batch)
-                # A launcher that runs jobs in this process (joblib with n_jobs=1) applies each
-                # job's logging config (WARNING and up) to the root logger; restore the sweep's,
-                # so the progress lines below are not swallowed.
-                configure_log(self.config.hydra.hydra_logging, self.config.hydra.verbose)
-                for trials, r in zip(batch, results, strict=True):
-                    for p, value in zip(trials, _trial_results(trials, r), strict=True):
-                        status = value.get("status")
-                        if status == records.STATUS_OK:
-                            n_ok += 1
-                        elif status == "skipped":
-                            n_skipped += 1
-                        else:
-                            n_failed += 1
-                            failures.append(
-                                {
-                                    **dataclasses.asdict(p.key),
-                                    "error": value.get("error"),
-                                    "dir": str(p.directory),
-                                }
-                            )
-                # The JobReturns (each holding a full composed config) are dropped here: kept for
-                # 1350 jobs they grew the sweep's main process by ~300 MB.
-                del results
+                for outcome in self._launch(pending[start : start + batch_size], workers):
+                    if outcome.status == records.STATUS_OK:
+                        n_ok += 1
+                    elif outcome.status == "skipped":
+                        n_skipped += 1
+                    else:
+                        n_failed += 1
+                        failures.append(
+                            {
+                                **dataclasses.asdict(outcome.trial.key),
+                                "error": outcome.error,
+                                "dir": str(outcome.trial.directory),
+                            }
+                        )
                 done = min(start + batch_size, len(pending))
                 elapsed = time.perf_counter() - run_started
                 log.info(
@@ -413,9 +720,9 @@ class TrialSweeper(BasicSweeper):
                 )
         finally:
             progress.stop()
-            shutil.rmtree(chunk_dir, ignore_errors=True)
+            shutil.rmtree(self._chunk_path, ignore_errors=True)
             with contextlib.suppress(OSError):
-                chunk_dir.parent.rmdir()  # only if no other sweep's chunks are there
+                self._chunk_path.parent.rmdir()  # only if no other sweep's chunks are there
 
         wall = time.perf_counter() - started
         summary = {
@@ -429,7 +736,7 @@ class TrialSweeper(BasicSweeper):
             "n_skipped_by_job": n_skipped,
             "wall_time_s": wall,
             "workers": workers,
-            "n_jobs": n_jobs,
+            "n_jobs": self._n_jobs,
             "failures": failures,
         }
         records.write_bytes_atomic(
@@ -446,32 +753,11 @@ class TrialSweeper(BasicSweeper):
                 f["error"],
             )
         if failures:
-            log.warning("rerun the same command to retry only the failed trials")
+            log.error(
+                "%d trial(s) failed; rerun the same command to retry only the failed trials",
+                len(failures),
+            )
         return summary
-
-
-def _is_done(trial: PlannedTrial) -> bool:
-    """The trial has an ``ok`` record of its config (the resume rule)."""
-    found = records.check_trial(trial.directory, trial.key)
-    return (
-        found.state == "ok"
-        and found.record is not None
-        and found.record.config_hash == records.config_hash(trial.settings.config)
-    )
-
-
-def _trial_results(trials: Sequence[PlannedTrial], job: Any) -> list[dict[str, Any]]:
-    """Per trial of a chunk job, its result; from the records if the job itself failed."""
-    value = job.return_value if job.status == JobStatus.COMPLETED else None
-    per_trial = value.get("trials") if isinstance(value, dict) else None
-    if isinstance(per_trial, list) and len(per_trial) == len(trials):
-        return per_trial
-    # The job raised or its worker died: trials that wrote an ok record before are done.
-    error = repr(job._return_value)
-    return [
-        {"status": records.STATUS_OK} if _is_done(p) else {"status": "failed", "error": error}
-        for p in trials
-    ]
 
 
 class _Progress(threading.Thread):
@@ -552,4 +838,11 @@ def finished_line(
     return text
 
 
-__all__ = ["PlannedTrial", "SweepConfigError", "TrialSweeper", "finished_line"]
+__all__ = [
+    "JobOutcome",
+    "PlannedTrial",
+    "SweepConfigError",
+    "TrialSweeper",
+    "death_of",
+    "finished_line",
+]

@@ -11,6 +11,7 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from pipeline.config import TrialSettings, build_settings
+from tests.pipeline.sweeping import run_sweep
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 
@@ -30,3 +31,11 @@ def settings_for(tmp_path: Path) -> Callable[..., TrialSettings]:
         return build_settings(compose_plain([f"results_dir={tmp_path}", *overrides]))
 
     return make
+
+
+@pytest.fixture(scope="session")
+def tiny_sweep(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
+    """One complete tiny sweep on two joblib workers (read only): results folder and stdout."""
+    root = tmp_path_factory.mktemp("tiny")
+    proc = run_sweep(root / "results", "hydra.launcher.n_jobs=2", cwd=root)
+    return root / "results", proc.stdout

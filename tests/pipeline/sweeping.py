@@ -53,6 +53,33 @@ def sweep_command(results_dir: Path, *overrides: str, experiment: str = "tiny") 
     ]
 
 
+def run_command(
+    command: Sequence[str], cwd: Path, env: Mapping[str, str] | None = None
+) -> subprocess.CompletedProcess[str]:
+    """Run a command of the project to the end (sweep environment, output captured)."""
+    return subprocess.run(
+        list(command),
+        cwd=cwd,
+        env=sweep_env(env),
+        capture_output=True,
+        text=True,
+        timeout=SWEEP_TIMEOUT_S,
+        check=False,
+    )
+
+
+def trial_command(results_dir: Path, *overrides: str) -> list[str]:
+    """``python -m pipeline.run experiment=tiny results_dir=... OVERRIDES``: one trial, no -m."""
+    return [
+        sys.executable,
+        "-m",
+        "pipeline.run",
+        "experiment=tiny",
+        f"results_dir={results_dir}",
+        *overrides,
+    ]
+
+
 def run_sweep(
     results_dir: Path,
     *overrides: str,
@@ -61,15 +88,7 @@ def run_sweep(
     check: bool = True,
 ) -> subprocess.CompletedProcess[str]:
     """Run a sweep to the end; with ``check``, fail the test on a non-zero exit with its output."""
-    proc = subprocess.run(
-        sweep_command(results_dir, *overrides),
-        cwd=cwd,
-        env=sweep_env(env),
-        capture_output=True,
-        text=True,
-        timeout=SWEEP_TIMEOUT_S,
-        check=False,
-    )
+    proc = run_command(sweep_command(results_dir, *overrides), cwd, env)
     if check and proc.returncode != 0:
         raise AssertionError(
             f"sweep exited {proc.returncode}\nstdout:\n{proc.stdout}\nstderr:\n{proc.stderr}"
@@ -110,3 +129,19 @@ def assert_all_ok(results_dir: Path, keys: Sequence[Key]) -> dict[Key, dict[str,
         assert record["status"] == STATUS_OK, (key, record.get("error"))
         assert (trial_dir(results_dir, TrialKey(*key)) / TRAJECTORY_FILE).is_file()
     return records
+
+
+def snapshot(results_dir: Path) -> dict[Path, bytes]:
+    """The bytes of every finished trial's files (``record.json``, ``trajectory.npz``)."""
+    out = {}
+    for path in record_paths(results_dir):
+        for name in (path.name, TRAJECTORY_FILE):
+            if (path.parent / name).is_file():
+                out[path.parent / name] = (path.parent / name).read_bytes()
+    return out
+
+
+def assert_unchanged(before: dict[Path, bytes]) -> None:
+    """Every file of ``before`` still holds the same bytes."""
+    changed = [p for p, data in before.items() if not p.is_file() or p.read_bytes() != data]
+    assert changed == [], f"finished trial files changed: {changed}"

@@ -131,3 +131,19 @@ def test_status_of_the_committed_paper_run_is_1350_ok() -> None:
     status = sweep_status(REPO / "results" / "paper")
     assert status.counts()["ok"] == len(status.trials) == 1350
     assert status.complete
+
+
+def test_unpaired_trials_and_leftovers_are_reported(sweep: Path) -> None:
+    """Records of one (env, behaviour, trial) with other seeds (two sweeps into one folder)."""
+    _write(sweep, KEYS[1], records.STATUS_OK)  # env1/indep/ca/trial_01: seed of trial 1
+    path = records.trial_dir(sweep, KEYS[4]) / records.RECORD_FILE  # casi_06/trial_01, failed
+    data = json.loads(path.read_text())
+    data["seed"] = 99
+    path.write_text(json.dumps(data))
+    status = sweep_status(sweep)
+    assert status.unpaired == ("env1/indep/trial_01: planners differ in seed (ca: 1, casi_06: 99)",)
+    assert [p.name for p in status.leftovers] == [".record.json.abc.tmp"]
+    text = format_status(status)
+    assert "1 trial(s) whose planners are not paired (S1.5):" in text
+    assert "1 temporary file(s) or running marker(s)" in text
+    assert json.loads(json.dumps(status.to_dict()))["unpaired"] == list(status.unpaired)

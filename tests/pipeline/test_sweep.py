@@ -29,7 +29,9 @@ from pipeline.status import sweep_status
 from pipeline.trial import run_trial
 from records import (
     BOOKKEEPING_KEYS,
+    LOCK_FILE,
     RECORD_FILE,
+    RUNNING_FILE,
     STATUS_FAILED,
     STATUS_OK,
     TrialKey,
@@ -44,21 +46,15 @@ from tests.pipeline.sweeping import (
     manifest_keys,
     read_records,
     record_paths,
+    run_command,
     run_sweep,
     summary,
     sweep_command,
     sweep_env,
+    trial_command,
 )
 
 BASE_SEED = 2021  # conf/config.yaml
-
-
-@pytest.fixture(scope="module")
-def tiny_sweep(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
-    """One complete tiny sweep on two joblib workers (read only): results folder and stdout."""
-    root = tmp_path_factory.mktemp("tiny")
-    proc = run_sweep(root / "results", "hydra.launcher.n_jobs=2", cwd=root)
-    return root / "results", proc.stdout
 
 
 def _identity(path: Path) -> tuple[int, int, str]:
@@ -182,8 +178,17 @@ def test_kill_and_resume(tmp_path: Path) -> None:
     interrupted = sweep_status(results)
     assert interrupted.counts()["ok"] == n_done
     assert interrupted.counts()["pending"] == len(expected) - n_done
+    # The killed sweep's lock file still names it, but nobody holds the lock any more; the
+    # trials it was running left their markers (pipeline.record.running).
+    assert json.loads((results / LOCK_FILE).read_text())["pid"] == proc.pid
+    left = interrupted.leftovers
+    assert left and all(p.name == RUNNING_FILE or p.name.endswith(".tmp") for p in left)
 
-    run_sweep(results, *overrides, cwd=tmp_path)
+    again = run_sweep(results, *overrides, cwd=tmp_path)
+    assert f"took over the stale lock of pid {proc.pid} on " in again.stdout
+    assert f"removed {len(left)} file(s) left by a run that was killed" in again.stdout
+    assert not (results / LOCK_FILE).exists()
+    assert sweep_status(results).leftovers == ()
     assert_all_ok(results, expected)
     s = summary(results)
     assert (s["n_already_done"], s["n_run"], s["n_ok"]) == (
@@ -221,8 +226,10 @@ def test_failing_trial_is_recorded_and_the_sweep_goes_on(tmp_path: Path) -> None
     planner_file.write_text(BROKEN_PLANNER)
     results = tmp_path / "results"
     overrides = ("planner=ca,ca_badsolver", f"hydra.searchpath=[file://{conf}]")
-    proc = run_sweep(results, *overrides, cwd=tmp_path)
+    proc = run_sweep(results, *overrides, cwd=tmp_path, check=False)
+    assert proc.returncode == 1, proc.stderr  # any failed trial: non-zero, after the summary
     assert "FAILED env1/indep/ca_badsolver/trial_00" in proc.stdout
+    assert "2 trial(s) failed; rerun the same command" in proc.stdout
 
     records = read_records(results)
     assert len(records) == 4
@@ -269,6 +276,15 @@ def test_failing_trial_is_recorded_and_the_sweep_goes_on(tmp_path: Path) -> None
         ("human=nope", "nope"),
         ("planner.omega_max=-1", "omega_max"),
         ("trial=30", "trial"),
+        ("loop.max_steps=-5", "loop.max_steps"),
+        ("loop.max_steps=0", "loop.max_steps"),
+        ("results_dir=", "results_dir"),
+        ("hydra.sweeper.max_batch_size=-1", "hydra.sweeper.max_batch_size"),
+        ("hydra.sweeper.max_batch_size=0", "hydra.sweeper.max_batch_size"),
+        ("hydra.launcher.n_jobs=0", "hydra.launcher.n_jobs"),
+        ("planner.name=/some/absolute/path", "planner.name"),
+        ("env.name=../../../escaped", "env.name"),
+        ("experiment_name=a/b", "experiment_name"),
     ],
 )
 def test_bad_override_fails_before_any_trial(tmp_path: Path, override: str, named: str) -> None:
@@ -284,8 +300,10 @@ def test_bad_override_fails_before_any_trial(tmp_path: Path, override: str, name
     assert named in proc.stderr
     value = override.split("=", 1)[1]
     assert value in proc.stderr
-    # No trial started: no trial directory, no manifest (pre-flight comes first).
+    # No trial started: no trial directory, no manifest (pre-flight comes first), and nothing
+    # anywhere else: the test's folder holds only what it held.
     assert not results.exists() or sorted(p.name for p in results.iterdir()) in ([], [".hydra"])
+    assert sorted(p.name for p in tmp_path.iterdir()) in ([], ["results"])
 
 
 def test_dry_run_validates_and_writes_the_manifest_only(tmp_path: Path) -> None:
@@ -329,24 +347,11 @@ def test_record_of_a_reused_worker_equals_a_fresh_process(
     key = max(records, key=lambda k: records[k]["provenance"]["started_at"])
     fresh = tmp_path / "fresh"
     env, human, planner, trial = key
-    proc = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "pipeline.run",
-            "experiment=tiny",
-            f"env={env}",
-            f"human={human}",
-            f"planner={planner}",
-            f"trial={trial}",
-            f"results_dir={fresh}",
-        ],
-        cwd=tmp_path,
-        env=sweep_env(),
-        capture_output=True,
-        text=True,
-        timeout=SWEEP_TIMEOUT_S,
-        check=False,
+    proc = run_command(
+        trial_command(
+            fresh, f"env={env}", f"human={human}", f"planner={planner}", f"trial={trial}"
+        ),
+        tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
     single = read_records(fresh)[key]
