@@ -179,14 +179,16 @@ def test_kill_and_resume(tmp_path: Path) -> None:
     assert interrupted.counts()["ok"] == n_done
     assert interrupted.counts()["pending"] == len(expected) - n_done
     # The killed sweep's lock file still names it, but nobody holds the lock any more; the
-    # trials it was running left their markers (pipeline.record.running).
+    # trials it was running (if the kill came mid-batch) left their markers.
     assert json.loads((results / LOCK_FILE).read_text())["pid"] == proc.pid
     left = interrupted.leftovers
-    assert left and all(p.name == RUNNING_FILE or p.name.endswith(".tmp") for p in left)
+    assert all(p.name == RUNNING_FILE or p.name.endswith(".tmp") for p in left), left
 
     again = run_sweep(results, *overrides, cwd=tmp_path)
     assert f"took over the stale lock of pid {proc.pid} on " in again.stdout
-    assert f"removed {len(left)} file(s) left by a run that was killed" in again.stdout
+    assert (f"removed {len(left)} file(s) left by a run that was killed" in again.stdout) == bool(
+        left
+    )
     assert not (results / LOCK_FILE).exists()
     assert sweep_status(results).leftovers == ()
     assert_all_ok(results, expected)
