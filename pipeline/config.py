@@ -168,6 +168,13 @@ SETTING_RANGES: dict[str, Range] = {
     "loop.max_steps": AT_LEAST_ONE,
     "loop.dataset_starts": ANY_FINITE,
     "loop.dataset_steps": AT_LEAST_ONE,
+    # The numbers of the fidelity switches (conf/fidelity, docs/fidelity.md).
+    "fidelity.original_qp_box_margin": NON_NEGATIVE,
+    "fidelity.dataset_max_steps": AT_LEAST_ONE,
+    "fidelity.power_iterations": AT_LEAST_ONE,
+    "fidelity.original_ca_shape_jitter": NON_NEGATIVE,
+    "fidelity.original_ca_margin": NON_NEGATIVE,
+    "fidelity.original_ipopt.required_infeasibility_reduction": Range(0.0, 1.0, open_high=True),
 }
 
 
