@@ -393,6 +393,7 @@ class TrialSweeper(BasicSweeper):
         out: list[PlannedTrial] = []
         blocked: list[str] = []
         conflicts: list[str] = []
+        untrusted: list[str] = []
         for p in planned:
             path = p.directory / records.RECORD_FILE
             if path.is_symlink() or (path.exists() and not path.is_file()):
@@ -403,7 +404,7 @@ class TrialSweeper(BasicSweeper):
             if problem is not None:
                 conflicts.append(problem)
             elif found.state == "invalid":
-                log.warning("recomputing %s: %s", p.key, found.reason)
+                untrusted.append(f"{p.key}: {found.reason}")
             done = self.skip_done and found.state == "ok" and problem is None
             out.append(dataclasses.replace(p, done=done))
         if blocked:
@@ -419,6 +420,8 @@ class TrialSweeper(BasicSweeper):
             )
         for line in conflicts:
             log.warning("will replace (%s): %s", OVERWRITE_OPTION, line)
+        for line in untrusted:
+            log.warning("recomputing %s", line)
         return out
 
     def manifest_for(
