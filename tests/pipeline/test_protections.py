@@ -101,17 +101,22 @@ def test_a_second_sweep_into_a_folder_refuses_naming_the_holder(tmp_path: Path) 
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        start_new_session=True,  # its own process group, to pause it with its workers
     )
     try:
         holder = _wait_for_lock(results, first)
         assert holder["pid"] == first.pid
+        # Paused (SIGSTOP keeps the flock), so the first sweep cannot finish before the
+        # others have tried, however fast the machine: the race is taken out of the test.
+        os.killpg(first.pid, signal.SIGSTOP)
         second = run_sweep(
             results, "seed=2", "planner=casi_06,ca", *FIRST[1:], cwd=tmp_path, check=False
         )
         single = _single(results, "seed=2", cwd=tmp_path)
         done_then = snapshot(results)
-        assert first.poll() is None, "the first sweep must still run while the others refuse"
+        assert first.poll() is None, "the first sweep must still hold the folder"
     finally:
+        os.killpg(first.pid, signal.SIGCONT)
         _, err = first.communicate(timeout=SWEEP_TIMEOUT_S)
     assert first.returncode == 0, err
     for refused in (second, single):
