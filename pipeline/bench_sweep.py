@@ -226,12 +226,24 @@ def _same(ours: Any, theirs: str) -> bool:
         return False
 
 
-def compare(rows: Sequence[dict[str, Any]], committed: Path) -> list[str]:
-    """Lines saying how many trials equal the committed ``trials.csv`` in :data:`RESULT_COLUMNS`."""
-    with committed.open(newline="") as handle:
-        table = {
-            (r["env"], r["human"], r["planner"], int(r["trial"])): r for r in csv.DictReader(handle)
-        }
+def _reference(path: Path) -> dict[tuple[str, str, str, int], dict[str, str]]:
+    """Rows of a ``trials.csv``, or of the records under a results folder, by trial, as text."""
+    if path.is_dir():
+        rows = [_result_row(records.read_record(p)) for p in records.record_paths(path)]
+        texts = [{k: str(v) for k, v in row.items()} for row in rows]
+    else:
+        with path.open(newline="") as handle:
+            texts = list(csv.DictReader(handle))
+    return {(r["env"], r["human"], r["planner"], int(r["trial"])): r for r in texts}
+
+
+def compare(rows: Sequence[dict[str, Any]], reference: Path) -> list[str]:
+    """How many trials equal a reference run in :data:`RESULT_COLUMNS`, and which do not.
+
+    ``reference`` is a ``trials.csv`` (a committed report) or a results folder of records
+    (for example a run of the code before a change).
+    """
+    table = _reference(reference)
     differing, missing = [], 0
     for row in rows:
         theirs = table.get((row["env"], row["human"], row["planner"], int(row["trial"])))
@@ -246,7 +258,7 @@ def compare(rows: Sequence[dict[str, Any]], committed: Path) -> list[str]:
             )
     compared = len(rows) - missing
     lines = [
-        f"results against {committed}: {compared - len(differing)} of {compared} trials identical "
+        f"results against {reference}: {compared - len(differing)} of {compared} trials identical "
         f"in {', '.join(RESULT_COLUMNS)}" + (f"; {missing} not in it" if missing else "")
     ]
     lines += differing[:SHOWN_DIFFERENCES]
@@ -294,8 +306,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--compare",
         type=Path,
-        default=COMMITTED_TRIALS,
-        help="trials.csv of a committed run to check the results against",
+        action="append",
+        default=None,
+        help="a trials.csv or a results folder to check the results against (repeatable; "
+        "default: results/paper/report/trials.csv)",
     )
     parser.add_argument("overrides", nargs="*", help="extra overrides for every sweep")
     args = parser.parse_args(argv)
@@ -321,8 +335,9 @@ def main(argv: list[str] | None = None) -> None:
         for m in measured:
             if m.workers > 1:
                 print(f"speed-up {m.workers} workers vs 1: {one.wall_s / m.wall_s:.2f}x")
-    if measured and args.compare.is_file():
-        print("\n".join(compare(measured[-1].results, args.compare)))
+    for reference in args.compare or [COMMITTED_TRIALS]:
+        if measured and reference.exists():
+            print("\n".join(compare(measured[-1].results, reference)))
 
 
 if __name__ == "__main__":

@@ -304,6 +304,11 @@ class FunctionLibrary:
         assert self.path is not None
         return ca.external(name, str(self.path))
 
+    def release(self) -> None:
+        """Drop the symbolic functions once the library is loaded (they are only needed to build
+        it): their expression graphs are most of a planner's memory."""
+        self._functions = []
+
 
 def compile_all(
     libraries: Sequence[tuple[str, FunctionLibrary]],

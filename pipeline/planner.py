@@ -529,6 +529,7 @@ class Planner:
             self._first_step_function,
         ) = compiled
         self.compiled = True
+        library.release()  # the interpreted functions are no longer referenced: freed
 
     # ------------------------------------------------------------------ building blocks
 

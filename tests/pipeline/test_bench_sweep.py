@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Callable
 from typing import Any
 
-from pipeline.bench_sweep import COMMITTED_TRIALS, RESULT_COLUMNS, compare
+import records
+from pipeline.bench_sweep import COMMITTED_TRIALS, RESULT_COLUMNS, _result_row, compare
+from pipeline.config import TrialSettings
+from pipeline.trial import execute
 
 INTEGER = {"seed", "n_itr", "n_collisions", "n_safe_collisions", "n_unsafe_collisions", "trial"}
 TEXT = {"env", "human", "planner", "status"}
@@ -46,3 +50,14 @@ def test_a_changed_value_is_named() -> None:
     lines = compare(rows, COMMITTED_TRIALS)
     assert " 2 of 5 trials identical" in lines[0]
     assert "n_itr" in lines[1] and "min_distance" in lines[2] and "seed" in lines[3]
+
+
+def test_a_results_folder_is_a_reference_too(settings_for: Callable[..., TrialSettings]) -> None:
+    settings = settings_for("loop.max_steps=1", "trial=3")
+    execute(settings)
+    (path,) = records.record_paths(settings.results_dir)
+    rows = [_result_row(records.read_record(path))]
+    lines = compare(rows, settings.results_dir)
+    assert lines == [lines[0]] and " 1 of 1 trials identical" in lines[0]
+    rows[0]["feasible_share"] = 0.5 if rows[0]["feasible_share"] != 0.5 else 0.25
+    assert " 0 of 1 trials identical" in compare(rows, settings.results_dir)[0]
