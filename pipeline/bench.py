@@ -92,6 +92,8 @@ def main(argv: list[str] | None = None) -> None:
     libraries = planner_libraries(args.overrides)
     compiled = compile_all(libraries, args.jobs, _compile_progress)
     compile_wall = time.perf_counter() - tic
+    for _, library in libraries:
+        library.release()  # the trials build (and load) their own planners
     n_compiled = sum(seconds is not None for _, seconds in compiled)
 
     plan_times: dict[str, list[float]] = defaultdict(list)

@@ -15,9 +15,11 @@ and run reuses them:
   per key makes sure that concurrent workers compile it once: the others go on interpreting and
   pick the library up when it appears;
 * by default the compiler runs in the background, detached, while the planner solves with the
-  interpreted functions; the compiled and the interpreted functions give bit-identical results
-  (``-ffp-contract=off``: no fused multiply-add changes a rounding; checked by
-  ``tests/pipeline/test_codegen.py``), so switching in the middle of a trial changes nothing;
+  interpreted functions (at most ``codegen.background_builds`` compilers at once on the machine,
+  each holding a slot lock; a library waiting for a slot is tried again at the next solve). The
+  compiled and the interpreted functions give bit-identical results (``-ffp-contract=off``: no
+  fused multiply-add changes a rounding; checked by ``tests/pipeline/test_codegen.py``), so
+  switching in the middle of a trial changes nothing;
 * without a C compiler (or with ``codegen.mode=off``) everything stays interpreted: the pure
   CasADi fallback, slower, same numbers.
 
@@ -82,6 +84,9 @@ class CodegenOptions:
     wait : bool
         Compile in the foreground and wait for the library (benchmarks) instead of compiling in
         the background while solving with the interpreted functions.
+    background_builds : int
+        Compilers that may run in the background at once on this machine, over every process
+        using the cache (each takes about 1 GB for a planner's NLP); 0: never in the background.
     """
 
     mode: str = "off"
@@ -89,10 +94,13 @@ class CodegenOptions:
     compiler: str = "cc"
     flags: tuple[str, ...] = ("-O2", "-ffp-contract=off")
     wait: bool = False
+    background_builds: int = 1
 
     def __post_init__(self) -> None:
         if self.mode not in CODEGEN_MODES:
             raise ValueError(f"mode must be one of {', '.join(CODEGEN_MODES)}, got {self.mode!r}")
+        if self.background_builds < 0:
+            raise ValueError(f"background_builds must be >= 0, got {self.background_builds}")
 
     @property
     def enabled(self) -> bool:
@@ -235,8 +243,7 @@ class FunctionLibrary:
         if self.path.is_file():
             return True
         if not self._attempted:
-            self._attempted = True
-            self._build(self.options.wait)
+            self._attempted = self._build(self.options.wait)
         return self.path.is_file()
 
     def compile(self) -> float | None:
@@ -251,19 +258,29 @@ class FunctionLibrary:
         self._build(wait=True)
         return time.perf_counter() - started
 
-    def _build(self, wait: bool) -> None:
+    def _build(self, wait: bool) -> bool:
+        """Build the library (``wait``) or start its build in the background.
+
+        Returns False when nothing was done and a later call should try again: every
+        background build slot (``codegen.background_builds``, machine-wide) is taken.
+        """
         assert self.path is not None
         directory = self.path.parent
         directory.mkdir(parents=True, exist_ok=True)
         log_path = directory / f"{self.key}.log"
         lock = os.open(directory / f"{self.key}.lock", os.O_RDWR | os.O_CREAT, 0o644)
+        slot: int | None = None
         try:
             try:
                 fcntl.flock(lock, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
             except BlockingIOError:
-                return  # another process is compiling it; it appears when done
+                return True  # another process is compiling it; it appears when done
             if self.path.is_file():
-                return
+                return True
+            if not wait:
+                slot = _take_build_slot(directory, self.options.background_builds)
+                if slot is None:
+                    return False
             source = directory / f".{self.key}.{os.getpid()}.c"
             source.write_text(generate_source(self._functions))
             if wait:
@@ -275,7 +292,7 @@ class FunctionLibrary:
                         f"compiling {self.path.name} failed (see {log_path}); the planner's "
                         "NLP stays interpreted (slower, same results)"
                     )
-                return
+                return True
             command = [
                 sys.executable,
                 "-m",
@@ -287,17 +304,21 @@ class FunctionLibrary:
                 *[f"--flag={flag}" for flag in self.options.flags],
                 f"--log={log_path}",
             ]
-            # Detached: it outlives a short run; the lock goes with it (inherited fd).
+            # Detached: it outlives a short run; both locks go with it (inherited fds).
+            assert slot is not None
             subprocess.Popen(
                 command,
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL,
-                pass_fds=(lock,),
+                pass_fds=(lock, slot),
                 start_new_session=True,
             )
+            return True
         finally:
             os.close(lock)
+            if slot is not None:
+                os.close(slot)
 
     def external(self, name: str) -> ca.Function:
         """The compiled function ``name`` (call only once :meth:`ready` is True)."""
@@ -340,6 +361,19 @@ def compile_all(
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         times = list(pool.map(build, libraries))
     return [(label, t) for (label, _), t in zip(libraries, times, strict=True)]
+
+
+def _take_build_slot(directory: Path, slots: int) -> int | None:
+    """A locked file descriptor of a free background build slot of the cache, or None."""
+    for i in range(slots):
+        fd = os.open(directory / f".build-slot-{i}.lock", os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            continue
+        return fd
+    return None
 
 
 _WARNED: set[str] = set()

@@ -5,3 +5,4 @@ cache_dir: ${oc.env:CASI_NLP_CACHE,null} # null: $XDG_CACHE_HOME or ~/.cache, th
 compiler: cc
 flags: [-O2, -ffp-contract=off]          # -ffp-contract=off: no fused multiply-add, same roundings
 wait: false                              # true: wait for a library instead of solving interpreted meanwhile
+background_builds: 1                     # compilers in the background at once, machine-wide (~1 GB each)

@@ -195,6 +195,40 @@ def test_background_build_detaches_and_lands_atomically(tmp_path: Path) -> None:
     assert np.array_equal(np.asarray(library.external("square")([2.0, -1.5])).ravel(), [4.0, 2.25])
 
 
+def _cube() -> ca.Function:
+    x = ca.SX.sym("x", 2)
+    return ca.Function("cube", [x], [x * x * x])
+
+
+def _wait_until_ready(library: FunctionLibrary) -> None:
+    """Ask as a planner does at every solve, until the library is there."""
+    started = time.monotonic()
+    while not library.ready() and time.monotonic() - started < BACKGROUND_TIMEOUT_S:
+        time.sleep(0.05)
+    assert library.cached
+
+
+@needs_compiler
+def test_background_builds_are_limited_machine_wide(tmp_path: Path) -> None:
+    counter = tmp_path / "runs"
+    compiler = tmp_path / "counting-cc"
+    compiler.write_text(COUNTING_CC.format(counter=counter))
+    compiler.chmod(0o755)
+    options = _options(tmp_path / "cache", compiler=str(compiler), wait=False, background_builds=1)
+    square, cube = FunctionLibrary([_square()], options), FunctionLibrary([_cube()], options)
+    assert not square.ready()  # its compiler starts and holds the only slot
+    assert not cube.ready()  # no free slot: not started, tried again later
+    assert not list((tmp_path / "cache").glob(f".{cube.key}.*"))
+    _wait_until_ready(square)
+    _wait_until_ready(cube)  # started once the slot is free again
+    assert counter.read_text().count("run") == 2
+    never = FunctionLibrary(
+        [_square()], _options(tmp_path / "other", wait=False, background_builds=0)
+    )
+    assert not never.ready() and not never.ready()
+    assert not list((tmp_path / "other").glob("*.so"))
+
+
 def test_without_a_compiler_the_planner_is_interpreted(
     tmp_path: Path, caplog: pytest.LogCaptureFixture
 ) -> None:
