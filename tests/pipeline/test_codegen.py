@@ -150,12 +150,21 @@ exec cc "$@"
 """
 
 
-@needs_compiler
-def test_concurrent_processes_compile_a_library_once(tmp_path: Path) -> None:
+@pytest.fixture
+def counting_cc(tmp_path: Path) -> tuple[Path, Path]:
+    """A compiler that counts the libraries it builds: (its path, the file it counts in)."""
     counter = tmp_path / "runs"
     compiler = tmp_path / "counting-cc"
     compiler.write_text(COUNTING_CC.format(counter=counter))
     compiler.chmod(0o755)
+    return compiler, counter
+
+
+@needs_compiler
+def test_concurrent_processes_compile_a_library_once(
+    tmp_path: Path, counting_cc: tuple[Path, Path]
+) -> None:
+    compiler, counter = counting_cc
     cache = tmp_path / "cache"
     script = textwrap.dedent(
         f"""
@@ -209,11 +218,10 @@ def _wait_until_ready(library: FunctionLibrary) -> None:
 
 
 @needs_compiler
-def test_background_builds_are_limited_machine_wide(tmp_path: Path) -> None:
-    counter = tmp_path / "runs"
-    compiler = tmp_path / "counting-cc"
-    compiler.write_text(COUNTING_CC.format(counter=counter))
-    compiler.chmod(0o755)
+def test_background_builds_are_limited_machine_wide(
+    tmp_path: Path, counting_cc: tuple[Path, Path]
+) -> None:
+    compiler, counter = counting_cc
     options = _options(tmp_path / "cache", compiler=str(compiler), wait=False, background_builds=1)
     square, cube = FunctionLibrary([_square()], options), FunctionLibrary([_cube()], options)
     assert not square.ready()  # its compiler starts and holds the only slot

@@ -120,11 +120,15 @@ def test_planners_share_seed_and_initial_data(settings_for: SettingsFor) -> None
     assert other.gp.dataset_sha256 != outcomes[0].gp.dataset_sha256
 
 
-def test_initial_model_is_shared_by_the_planners_and_identical(
-    settings_for: SettingsFor, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """S1.5: one dataset and fit per (env, behaviour, trial), identical to a recomputation."""
+@pytest.fixture
+def no_shared_models(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No initial model cached by an earlier test of this process."""
     monkeypatch.setattr("pipeline.trial._INITIAL_MODELS", OrderedDict())
+
+
+@pytest.mark.usefixtures("no_shared_models")
+def test_initial_model_is_shared_by_the_planners_and_identical(settings_for: SettingsFor) -> None:
+    """S1.5: one dataset and fit per (env, behaviour, trial), identical to a recomputation."""
     ca, casi = (
         settings_for(f"planner={p}", "human=away_robot", "trial=4") for p in ("ca", "casi_03")
     )
@@ -150,10 +154,8 @@ def test_initial_model_is_shared_by_the_planners_and_identical(
     assert len(keys) == 6
 
 
-def test_trial_with_a_shared_initial_model_equals_a_fresh_one(
-    settings_for: SettingsFor, monkeypatch: pytest.MonkeyPatch
-) -> None:
-    monkeypatch.setattr("pipeline.trial._INITIAL_MODELS", OrderedDict())
+@pytest.mark.usefixtures("no_shared_models")
+def test_trial_with_a_shared_initial_model_equals_a_fresh_one(settings_for: SettingsFor) -> None:
     ca, casi = (
         settings_for(f"planner={p}", "trial=7", "loop.max_steps=4") for p in ("ca", "casi_06")
     )
@@ -188,6 +190,7 @@ def test_record_on_disk_is_strict_json_with_trajectory(settings_for: SettingsFor
     assert not [p for p in directory.iterdir() if p.name.endswith(".tmp")]
 
 
+@pytest.mark.usefixtures("no_shared_models")
 def test_failing_trial_leaves_failed_record(
     settings_for: SettingsFor, monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -195,7 +198,6 @@ def test_failing_trial_leaves_failed_record(
         raise RuntimeError("planner exploded on purpose")
 
     monkeypatch.setattr("pipeline.trial.initial_dataset", explode)
-    monkeypatch.setattr("pipeline.trial._INITIAL_MODELS", OrderedDict())  # no shared model
     settings = settings_for("trial=2")
     record = execute(settings)
     assert record.status == "failed"
