@@ -168,6 +168,8 @@ SETTING_RANGES: dict[str, Range] = {
     "loop.max_steps": AT_LEAST_ONE,
     "loop.dataset_starts": ANY_FINITE,
     "loop.dataset_steps": AT_LEAST_ONE,
+    # How many NLP compilers may run in the background at once (0: none, solve interpreted).
+    "codegen.background_builds": NON_NEGATIVE,
     # The numbers of the fidelity switches (conf/fidelity, docs/fidelity.md).
     "fidelity.original_qp_box_margin": NON_NEGATIVE,
     "fidelity.dataset_max_steps": AT_LEAST_ONE,
