@@ -4,7 +4,8 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
-JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+# (nproc counts OMP_NUM_THREADS as a limit: asked without it, or every sweep gets one worker.)
+JOBS ?= $(shell env -u OMP_NUM_THREADS -u OMP_THREAD_LIMIT nproc 2>/dev/null || echo 2)
 RESULTS ?= results
 
 # BLAS/OpenMP threads: one per worker process; parallelism comes from the workers (S9).
