@@ -44,7 +44,7 @@ from analysis.tables import human_label, order_planners, planner_label
 #: The names of the two baselines in every table.
 CORRECTED, ORIGINAL = "corrected", "original"
 #: Metrics of the attribution table.
-METRICS = ("n_itr", "n_safe_collisions", "plan_time_mean")
+METRICS = ("n_itr", "n_safe_collisions", "plan_time_mean", "iterations_mean")
 #: The cells where the original and the corrected reproduction disagreed (the issue's question).
 AWAY = "away_robot"
 
@@ -105,7 +105,9 @@ def build_report(
     for name, trials in profiles.items():
         if name == CORRECTED:
             continue
-        table = compare_runs(corrected, trials, METRICS)
+        # Summaries written before a metric existed lack its column: compared without it.
+        metrics = [m for m in METRICS if m in corrected and m in trials]
+        table = compare_runs(corrected, trials, metrics)
         table.insert(0, "profile", name)
         attribution.append(table)
     claims = []
@@ -176,6 +178,30 @@ def _attribution_markdown(attribution: pd.DataFrame, names: Sequence[str]) -> st
                 continue
             r = match.iloc[0]
             cells.append(f"{r['difference']:+.1f} (p {_p(float(r['p_value']))})")
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _iterations_markdown(attribution: pd.DataFrame, names: Sequence[str]) -> str:
+    """Per profile and planner, pooled over the cells: mean IPOPT iterations per solve."""
+    its = attribution[(attribution["metric"] == "iterations_mean") & (attribution["env"] == POOLED)]
+    if its.empty:
+        return "(no run has IPOPT iterations in its summary)\n"
+    planners = order_planners(its["planner"].unique())
+    head = ["profile", *[planner_label(p) for p in planners]]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    corrected = its.groupby("planner")["mean_a"].first()
+    lines.append(
+        f"| {CORRECTED} | " + " | ".join(f"{corrected.get(p, np.nan):.1f}" for p in planners) + " |"
+    )
+    for name in names:
+        rows = its[its["profile"] == name].set_index("planner")
+        cells = [
+            f"{rows.loc[p, 'mean_b']:.1f} (p {_p(float(rows.loc[p, 'p_value']))})"
+            if p in rows.index
+            else "-"
+            for p in planners
+        ]
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -268,13 +294,21 @@ def write_report(
         _attribution_markdown(tables["attribution"], [n for n in names if n != CORRECTED]),
         "![change of #Itr per switch](fig_ablation.png)",
         "",
+        "## IPOPT iterations per solve (all cells pooled)",
+        "",
+        "PlanTime is wall-clock time and depends on the machine's load while a run ran; the "
+        "iterations per solve do not. Each entry: the mean over trials of a trial's mean "
+        "iterations per solve, and the p-value of the paired test against corrected.",
+        "",
+        _iterations_markdown(tables["attribution"], [n for n in names if n != CORRECTED]),
         "## Mean #Itr per cell and profile",
         "",
         _itr_markdown(tables["itr"], names),
         "## The paper's claims under every profile (ablation grid only)",
         "",
         _claims_markdown(tables["claims"], names),
-        "All numbers per cell, metric (#Itr, #SafeColl, PlanTime) and profile, with every test, "
+        "All numbers per cell, metric (#Itr, #SafeColl, PlanTime, IPOPT iterations per solve) "
+        "and profile, with every test, "
         "are in `attribution.csv`.",
         "",
     ]

@@ -55,6 +55,7 @@ TRIAL_COLUMNS = (
     "n_safe_collisions",
     "n_unsafe_collisions",
     "plan_time_mean",
+    "iterations_mean",
     "feasible_share",
     "min_distance",
     "containment_position_rate",
@@ -349,6 +350,13 @@ def collect(loaded: LoadResult, manifest: LoadedManifest | None) -> Collection:
     )
 
 
+def _iterations_mean(record: LoadedRecord) -> float | None:
+    """Mean IPOPT iterations per solve of the trial: the load-independent twin of PlanTime."""
+    if not record.steps:
+        return None
+    return float(np.mean([step.iterations for step in record.steps]))
+
+
 def _row(record: LoadedRecord, n_files: int, root: Path) -> dict[str, Any]:
     summary = record.summary
     row: dict[str, Any] = {
@@ -374,6 +382,7 @@ def _row(record: LoadedRecord, n_files: int, root: Path) -> dict[str, Any]:
             n_safe_collisions=summary.n_safe_collisions,
             n_unsafe_collisions=summary.n_unsafe_collisions,
             plan_time_mean=summary.plan_time_mean,
+            iterations_mean=_iterations_mean(record),
             feasible_share=summary.feasible_share,
             min_distance=summary.min_distance,
             containment_position_rate=summary.containment_position_rate,
@@ -418,6 +427,7 @@ def trials_frame(collection: Collection) -> pd.DataFrame:
         "n_safe_collisions",
         "n_unsafe_collisions",
         "plan_time_mean",
+        "iterations_mean",
         "feasible_share",
         "min_distance",
         "containment_position_rate",

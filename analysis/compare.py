@@ -37,6 +37,7 @@ METRICS = {
     "n_safe_collisions": "#SafeColl",
     "n_unsafe_collisions": "#UnsafeColl",
     "plan_time_mean": "PlanTime (s)",
+    "iterations_mean": "IPOPT iterations per solve",
 }
 #: The "cell" label of a planner's row pooled over all its cells.
 POOLED = "all"
@@ -162,12 +163,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--metric", action="append", choices=sorted(METRICS), default=None)
     parser.add_argument("--out", type=Path, default=None, help="write compare.csv/.md here")
     args = parser.parse_args(argv)
-    metrics = args.metric or list(METRICS)
     try:
         a, b = load_run(args.run_a), load_run(args.run_b)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    # By default every metric both runs have (a trials.csv written before a column existed
+    # lacks it); a metric asked for by name must be there.
+    metrics = args.metric or [
+        m for m in METRICS if m in a and m in b and a[m].notna().any() and b[m].notna().any()
+    ]
     table = compare_runs(a, b, metrics)
     if table.empty or int(table["n_pairs"].max()) == 0:
         print(f"error: {args.run_a} and {args.run_b} have no trial in common", file=sys.stderr)

@@ -154,7 +154,7 @@ def make_trial(key: Key, commit: str = COMMIT) -> tuple[dict[str, Any], dict[str
                 "plan_status": "feasible" if k % 7 != 6 else "shifted",
                 "solver_status": "Solve_Succeeded",
                 "plan_time": plan_time(planner, trial, k),
-                "iterations": 12,
+                "iterations": 10 + (k * 3 + trial) % 7,
                 "violated": [],
                 "control": [0.0, 0.01],
                 "plan": {

@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -242,3 +243,19 @@ def test_import_isolation() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120
     )
     assert proc.stdout.strip() == ""
+
+
+def test_iterations_mean_is_the_mean_of_the_steps_iterations(
+    analysed: Path, sweep_template: synthetic.Sweep
+) -> None:
+    """``iterations_mean`` (the load-independent twin of PlanTime) against the record files."""
+    trials = pd.read_csv(analysed / "trials.csv")
+    sweep = sweep_template.root
+    checked = 0
+    for row in trials.itertuples(index=False):
+        record = json.loads((sweep / str(row.record_path)).read_text())
+        expected = np.mean([step["iterations"] for step in record["steps"]])
+        assert row.iterations_mean == pytest.approx(expected, rel=1e-12)
+        checked += 1
+    assert checked == 90
+    assert trials["iterations_mean"].nunique() > 1  # the synthetic steps vary
