@@ -31,7 +31,7 @@ from envs2d.world import WorldParams
 from pipeline.codegen import CodegenOptions
 from pipeline.ellipsoids import ReachabilityParams
 from pipeline.fidelity import FidelityParams
-from pipeline.planner import PlannerSpec, RobotParams, SolverOptions
+from pipeline.planner import SAFETY_KINDS, PlannerSpec, RobotParams, SolverOptions
 from pipeline.safety import SafetyParams
 from records import TrialKey, name_problem
 
@@ -53,7 +53,7 @@ GROUPS = (
 #: Config groups a config may leave out (their dataclass defaults apply).
 OPTIONAL_GROUPS = ("codegen",)
 
-PLANNER_KINDS = ("ca", "casi")
+PLANNER_KINDS = SAFETY_KINDS
 
 #: Said of a file source when a command-line override may also have set the value.
 OVERRIDE_HINT = " (or a command-line override)"
@@ -260,7 +260,8 @@ class PlannerConfig:
     name: str
     """Config name (``ca``, ``casi_06``, ``casi_03``)."""
     safety: str
-    """``ca`` (collision avoidance only) or ``casi`` (collision avoidance OR safe impact)."""
+    """``ca`` (collision avoidance only), ``casi`` (collision avoidance OR safe impact) or
+    ``none`` (the unconstrained baseline: no human constraint)."""
     omega_max_judged: float
     """S8: Omega_max at which this planner's collisions are judged (CA: 0.3)."""
     omega_max: float | None = None

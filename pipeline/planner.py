@@ -67,7 +67,10 @@ from pipeline.safety import SafetyParams, ca_constraint, si_constraints, surroga
 
 log = logging.getLogger(__name__)
 
-SafetyKind = Literal["ca", "casi"]
+SafetyKind = Literal["ca", "casi", "none"]
+#: Safety definitions a planner may have: S1.4's two and ``none``, the unconstrained baseline
+#: (no human constraint at all; its ellipsoids are still computed and recorded).
+SAFETY_KINDS = ("ca", "casi", "none")
 #: Forms of the CASI surrogate given to IPOPT (PlannerSpec.surrogate_form).
 SURROGATE_FORMS = ("rescaled", "original")
 #: Formulations of the NLP (PlannerSpec.nlp_form).
@@ -170,8 +173,11 @@ class PlannerSpec:
 
     Attributes
     ----------
-    safety : {"ca", "casi"}
-        Collision avoidance only, or collision avoidance OR safe impact (S1.4).
+    safety : {"ca", "casi", "none"}
+        Collision avoidance only, or collision avoidance OR safe impact (S1.4); ``none``: the
+        unconstrained baseline, the same MPC without any human constraint (no CA, SI or
+        workspace rows), so its solution is the human-free plan of S6.1; its ellipsoids are
+        still evaluated at the solution and recorded.
     safety_params : SafetyParams
         ``Omega_max`` (used by CASI only), masses, surrogate slopes (S5).
     robot : RobotParams
@@ -202,8 +208,8 @@ class PlannerSpec:
     nlp_form: str = "reduced"
 
     def __post_init__(self) -> None:
-        if self.safety not in ("ca", "casi"):
-            raise ValueError(f"safety must be 'ca' or 'casi', got {self.safety!r}")
+        if self.safety not in SAFETY_KINDS:
+            raise ValueError(f"safety must be one of {SAFETY_KINDS}, got {self.safety!r}")
         if self.nlp_form not in NLP_FORMS:
             raise ValueError(f"nlp_form must be one of {NLP_FORMS}, got {self.nlp_form!r}")
         if self.surrogate_form not in SURROGATE_FORMS:
@@ -383,11 +389,12 @@ class Planner:
         position_ellipsoids = [_unpack_ellipsoid(first[:_ELLIPSOID_SIZE])]
         velocity_ellipsoids = [_unpack_ellipsoid(first[_ELLIPSOID_SIZE:])]
         step = self._propagation_function()
+        predictive = spec.reachability.uncertainty == "predictive"
         for t in range(1, horizon):
             # E^{t+1} linearised at zbar = (c_p^t, pR^t) (S4).
             previous = position_ellipsoids[-1]
             prediction = self.gp.predict(
-                gp_parameters, ca.vertcat(previous.centre, positions[t - 1])
+                gp_parameters, ca.vertcat(previous.centre, positions[t - 1]), predictive=predictive
             )
             c_p, q_p, c_v, q_v = step(
                 previous.centre,
@@ -554,8 +561,12 @@ class Planner:
         p_h0 = ca.MX.sym("pH0", DIM)
         p_r0 = ca.MX.sym("pR0", DIM)
         gp_parameters = ca.MX.sym("gp", self.gp.n_parameters)
-        prediction = self.gp.predict(gp_parameters, ca.vertcat(p_h0, p_r0))
         reach = self.spec.reachability
+        prediction = self.gp.predict(
+            gp_parameters,
+            ca.vertcat(p_h0, p_r0),
+            predictive=reach.uncertainty == "predictive",
+        )
         position, velocity = first_step(p_h0, prediction.mean, prediction.std, reach.beta, reach.dt)
         packed = ca.vertcat(
             position.centre, ca.vec(position.shape), velocity.centre, ca.vec(velocity.shape)
@@ -647,12 +658,15 @@ class Planner:
         nlp_form: bool,
         keep_first_workspace: bool = False,
     ) -> list[_Constraint]:
-        """Paper (b) and the CA / CASI constraints; ``nlp_form`` selects IPOPT's equivalent rows.
+        """Paper (b) and the CA / CASI constraints (none for ``safety: none``); ``nlp_form`` selects
+        IPOPT's equivalent rows.
 
         In the NLP form the ``workspace[t=1,..]`` rows (constant in ``x``) are left out and the
         surrogate is :func:`surrogate_nlp_rows`; otherwise every row is the method's quantity.
         """
         spec = self.spec
+        if spec.safety == "none":
+            return []  # the unconstrained baseline: no constraint involves the human
         lo, hi = spec.robot.human_workspace
         out: list[_Constraint] = []
         for t, e_p in enumerate(position_ellipsoids, start=1):
