@@ -42,6 +42,11 @@ DIM = 2
 #: How the squared radius of the remainder term may be computed (ReachabilityParams.radius).
 RADIUS_METHODS = ("exact", "power_iteration")
 
+#: Which GP standard deviation the ellipsoids are built from (ReachabilityParams.uncertainty):
+#: the latent ``sigma_j`` of S3/S4, or the predictive ``sqrt(sigma_j^2 + n_j)`` with the fitted
+#: noise variance ``n_j`` (README "Beyond the paper").
+UNCERTAINTIES = ("latent", "predictive")
+
 #: Guard added to both traces in the Minkowski weight ``p = sqrt(tr Q1 / tr Q2)`` (units m^2 for
 #: position ellipsoids). Any ``p > 0`` gives a valid outer approximation, so the guard costs only
 #: tightness: with traces of order 1e-4 or more (a 1 cm ellipsoid) the enlargement of the summed
@@ -96,6 +101,11 @@ class ReachabilityParams:
     minkowski_sum : {"guarded", "original"}
         ``guarded``: :func:`minkowski_sum` with :data:`TRACE_GUARD` on both traces; ``original``:
         the original's guard and order of summands (ORIGINAL 4.1, 4.3; ``fidelity.minkowski_sum``).
+    uncertainty : {"latent", "predictive"}
+        The standard deviation every ``sigma_j`` of S4 stands for: ``latent`` (S3, the paper's
+        and the default) or ``predictive``, ``sqrt(sigma_j^2 + n_j)`` with the GP's fitted noise
+        variance ``n_j``: the noise-aware ellipsoids of README "Beyond the paper" (the planner
+        asks the GP for it, :meth:`pipeline.gp_casadi.CasadiGP.predict`).
     """
 
     beta: float = 2.0
@@ -106,8 +116,13 @@ class ReachabilityParams:
     radius: str = "exact"
     power_iterations: int = 8
     minkowski_sum: str = "guarded"
+    uncertainty: str = "latent"
 
     def __post_init__(self) -> None:
+        if self.uncertainty not in UNCERTAINTIES:
+            raise ValueError(
+                f"uncertainty must be one of {UNCERTAINTIES}, got {self.uncertainty!r}"
+            )
         if self.minkowski_sum not in MINKOWSKI_FORMS:
             raise ValueError(
                 f"minkowski_sum must be one of {MINKOWSKI_FORMS}, got {self.minkowski_sum!r}"

@@ -27,8 +27,8 @@ alpha (per output j)          ``M``                       ``alpha_j`` padded wit
 inverse Cholesky (per j)      ``M (M + 1) / 2``           lower nonzeros of padded ``L_j^-1``
 signal variance               ``n_out``                   ``s_j^2``
 lengthscales                  ``n_out * n_in``            (n_out, n_in) column-major
-noise variance                ``n_out``                   ``sn_j^2`` (not used by the latent
-                                                          prediction; kept for completeness)
+noise variance                ``n_out``                   ``sn_j^2`` (used only by the
+                                                          predictive std, ``predictive=True``)
 ============================  ==========================  ====================================
 
 SX or MX: :meth:`CasadiGP.predict` accepts either; MX gives the faster IPOPT solve here (see
@@ -64,7 +64,9 @@ class CasadiGPPrediction(Generic[Symbolic]):
     mean : SX or MX, shape (n_out, 1)
         ``mu(z)``.
     std : SX or MX, shape (n_out, 1)
-        Latent ``sigma(z) = sqrt(max(sigma^2(z), variance_floor))``.
+        Latent ``sigma(z) = sqrt(max(sigma^2(z), variance_floor))``; with ``predictive=True``
+        (:meth:`CasadiGP.predict`) the predictive ``sqrt(max(sigma^2(z), variance_floor) + n)``,
+        ``n`` the fitted noise variance.
     mean_jacobian_position : SX or MX, shape (n_out, 2)
         ``A = d mu / d pH`` (S4), analytic.
     """
@@ -217,7 +219,7 @@ class CasadiGP:
         return parameters[block.start : block.stop]
 
     def predict(
-        self, parameters: Symbolic, z: Symbolic | ArrayLike
+        self, parameters: Symbolic, z: Symbolic | ArrayLike, *, predictive: bool = False
     ) -> CasadiGPPrediction[Symbolic]:
         """Symbolic ``mu``, ``sigma`` and ``d mu / d pH`` at the input expression ``z`` (S3, S4).
 
@@ -229,6 +231,10 @@ class CasadiGP:
         z : SX or MX, shape (n_in, 1), or array_like, shape (n_in,)
             Input ``[pH, pR]``; any expression (e.g. of decision variables) of the same type as
             ``parameters``, or numbers.
+        predictive : bool
+            Return the predictive standard deviation, latent plus the fitted noise variance
+            (``reachability.uncertainty: predictive``), instead of the latent one (S3). With a
+            zero noise variance both are the same numbers, bit for bit.
 
         Returns
         -------
@@ -268,8 +274,10 @@ class CasadiGP:
             means.append(ca.dot(kernel, alpha))
             factor = matrix_type(self._lower, self._slice(parameters, f"inverse_cholesky_{j}"))
             whitened = ca.mtimes(factor, kernel)
-            variance = signal_variance[j] - ca.sumsqr(whitened)
-            stds.append(ca.sqrt(ca.fmax(variance, self.variance_floor)))
+            variance = ca.fmax(signal_variance[j] - ca.sumsqr(whitened), self.variance_floor)
+            if predictive:
+                variance = variance + self._slice(parameters, "noise_variance")[j]
+            stds.append(ca.sqrt(variance))
             # d mu_j / d z_d = -sum_i alpha_i k_i (z_d - z_{i,d}) / l_d^2
             weighted = kernel * alpha  # (M, 1)
             gradient = -ca.mtimes(differences.T, weighted) * inverse_squared  # (n_in, 1)
