@@ -40,7 +40,15 @@ from analysis.audit import (
     audit_records,
     write_audit,
 )
-from analysis.claims import evaluate_claims, write_claims
+from analysis.claims import (
+    CA,
+    CASI_06,
+    ROLE_DEFINITIONS,
+    UNCONSTRAINED,
+    evaluate_claims,
+    planner_roles,
+    write_claims,
+)
 from analysis.collect import (
     Collection,
     InputError,
@@ -122,7 +130,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="snapshot of Fig. 4",
     )
     parser.add_argument(
-        "--fig4-casi", default="casi_06", help="CASI planner shown in Fig. 4 (default casi_06)"
+        "--fig4-casi",
+        default=None,
+        help="CASI planner shown in Fig. 4 (default: the one in the role of CASI (0.6), casi_06)",
+    )
+    parser.add_argument(
+        "--fig4-ca",
+        default=None,
+        help="CA planner shown in Fig. 4 (default: the one in the role of CA, ca)",
     )
     parser.add_argument(
         "--omega-max",
@@ -153,8 +168,10 @@ def option_arguments(args: argparse.Namespace) -> list[str]:
         out.append("--skip-unreadable")
     if args.fig4 is not None:
         out += ["--fig4", ",".join(str(part) for part in args.fig4 if part is not None)]
-    if args.fig4_casi != build_parser().get_default("fig4_casi"):
+    if args.fig4_casi is not None:
         out += ["--fig4-casi", args.fig4_casi]
+    if args.fig4_ca is not None:
+        out += ["--fig4-ca", args.fig4_ca]
     if args.omega_max is not None:
         out += ["--omega-max", repr(args.omega_max)]
     return out
@@ -203,6 +220,27 @@ def impact_potentials(audit: AuditResult) -> dict[str, np.ndarray]:
     for event in audit.events:
         out.setdefault(event.key.planner, []).append(event.max_impact_potential)
     return {planner: np.asarray(values, dtype=float) for planner, values in out.items()}
+
+
+def planner_definitions(collection: Collection) -> dict[str, tuple[str, float | None]]:
+    """Planner -> (``planner.safety``, ``planner.omega_max``) as its ok records were configured.
+
+    A record whose config does not say (``planner.safety`` absent) defines nothing, unless its
+    planner bears the name of one of the paper's three, whose definition it then takes.
+    """
+    out: dict[str, tuple[str, float | None]] = {}
+    for record in collection.ok_records:
+        name = record.key.planner
+        block = record.config.get("planner", {})
+        if "safety" not in block:
+            if name in ROLE_DEFINITIONS:
+                out.setdefault(name, ROLE_DEFINITIONS[name])
+            continue
+        omega_max = block.get("omega_max")
+        out.setdefault(
+            name, (str(block["safety"]), None if omega_max is None else float(omega_max))
+        )
+    return out
 
 
 def mixed_message(collection: Collection) -> str:
@@ -254,7 +292,16 @@ def run(args: argparse.Namespace, command: str) -> int:
         if not event.safe_judged:
             unsafe_judged[event.key.planner] = unsafe_judged.get(event.key.planner, 0) + 1
     pooled = tests.loc[(tests["scope"] == "pooled") & (tests["zero_method"] == ZERO_METHOD)]
-    claims = evaluate_claims(pooled, trials, layout.planners, unsafe_judged)
+    definitions = planner_definitions(collection)
+    roles = planner_roles(definitions)
+    claims = evaluate_claims(
+        pooled,
+        trials,
+        layout.planners,
+        unsafe_judged,
+        roles=roles,
+        unconstrained=[p for p, (safety, _) in definitions.items() if safety == UNCONSTRAINED],
+    )
     write_claims(claims, note, out_dir / "claims.csv")
     figures = [
         *save_figure(
@@ -281,7 +328,12 @@ def run(args: argparse.Namespace, command: str) -> int:
             "fig_impact_potential",
         ),
     ]
-    snapshot = choose_snapshot(collection, casi=args.fig4_casi, requested=args.fig4)
+    snapshot = choose_snapshot(
+        collection,
+        casi=args.fig4_casi or roles.get(CASI_06, CASI_06),
+        ca=args.fig4_ca or roles.get(CA, CA),
+        requested=args.fig4,
+    )
     notes: list[str] = []
     if snapshot is not None:
         casi_rec = collection.records[

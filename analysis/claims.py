@@ -11,7 +11,7 @@ p < :data:`ALPHA_STRONG` and the matched-pairs rank-biserial correlation has the
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
@@ -31,6 +31,50 @@ NOT_SUPPORTED = "not supported"
 NOT_TESTABLE = "not testable"
 
 CASI_06, CASI_03, CA = "casi_06", "casi_03", "ca"
+#: The planners the claims are about, by role: the paper's three (S1.4).
+ROLES = (CASI_06, CASI_03, CA)
+#: A role's planner definition: (safety, Omega_max) of ``conf/planner/*.yaml`` (S1.4).
+ROLE_DEFINITIONS: Mapping[str, tuple[str, float | None]] = {
+    CASI_06: ("casi", 0.6),
+    CASI_03: ("casi", 0.3),
+    CA: ("ca", None),
+}
+#: The safety definition of a planner with no human constraint (``conf/planner/none.yaml``).
+UNCONSTRAINED = "none"
+
+
+def planner_roles(definitions: Mapping[str, tuple[str, float | None]]) -> dict[str, str]:
+    """Which planner of a sweep stands in each role of the claims, from its definition.
+
+    A role is filled by the planner whose (safety, Omega_max) is the role's (CA: its safety
+    alone, it plans with no Omega_max): in the paper's
+    grid by the planner of the same name, in a sweep of variants (the noise-aware ``ca_pn``,
+    ``casi_06_pn``, ``casi_03_pn``) by the variant. When several planners share a definition, the
+    one named after the role takes it; if none is, the role stays empty (ambiguous), and so do
+    roles no planner has.
+
+    Parameters
+    ----------
+    definitions
+        Planner name -> (``planner.safety``, ``planner.omega_max``) as the records hold them.
+
+    Returns
+    -------
+    dict
+        Role -> planner name, for the roles filled.
+    """
+    out: dict[str, str] = {}
+    for role, (safety, omega_max) in ROLE_DEFINITIONS.items():
+        matching = [
+            name
+            for name, (their_safety, their_omega) in definitions.items()
+            if their_safety == safety and (omega_max is None or their_omega == omega_max)
+        ]
+        if role in matching:
+            out[role] = role
+        elif len(matching) == 1:
+            out[role] = matching[0]
+    return out
 
 
 @dataclass(frozen=True)
@@ -140,11 +184,14 @@ def _comparison(
 
 
 def _unsafe_rows(
-    trials: pd.DataFrame, planners: Sequence[str], audit_unsafe: dict[str, int] | None
+    trials: pd.DataFrame,
+    planners: Sequence[str],
+    audit_unsafe: dict[str, int] | None,
+    unconstrained: Collection[str] = (),
 ) -> list[dict[str, object]]:
     ok = trials.loc[trials["status"] == "ok"]
     rows = []
-    for planner in planners:
+    for planner in [p for p in planners if p not in unconstrained]:
         sub = ok.loc[ok["planner"] == planner]
         total = int(sub["n_unsafe_collisions"].sum())
         n_with = int((sub["n_unsafe_collisions"] > 0).sum())
@@ -180,8 +227,10 @@ def evaluate_claims(
     trials: pd.DataFrame,
     planners: Sequence[str],
     audit_unsafe: dict[str, int] | None = None,
+    roles: Mapping[str, str] | None = None,
+    unconstrained: Collection[str] = (),
 ) -> list[ClaimCheck]:
-    """Check claims (a)-(e) of S10.
+    """Check claims (a)-(e) of S10, where they apply.
 
     Parameters
     ----------
@@ -193,6 +242,14 @@ def evaluate_claims(
         Planners present.
     audit_unsafe
         Unsafe collisions per planner recounted by the audit at the judged threshold, or None.
+    roles
+        Role (:data:`ROLES`) -> the planner that stands in it (:func:`planner_roles`). A claim
+        (b)-(e) is checked only if all its roles are filled, on those planners. None: the
+        paper's names, every claim listed (a missing planner makes its claims not testable).
+    unconstrained
+        Planners without any human constraint (``safety: none``): claim (a) is a property of
+        the safety constraints, so it is not checked on them (their unsafe collisions are
+        reported by the audit and the tables).
 
     Returns
     -------
@@ -200,7 +257,8 @@ def evaluate_claims(
         One per comparison; a claim is supported only if every one of its comparisons is, and
         not testable if any comparison is not testable.
     """
-    rows = _unsafe_rows(trials, planners, audit_unsafe)
+    rows = _unsafe_rows(trials, planners, audit_unsafe, unconstrained)
+    cast = {role: role for role in ROLES} if roles is None else dict(roles)
     spec = [
         (
             "b",
@@ -232,8 +290,10 @@ def evaluate_claims(
         ),
     ]
     for claim_id, claim, metric, comparisons in spec:
+        if not all(a in cast and b in cast for a, b, _ in comparisons):
+            continue  # a claim about planners this sweep does not have
         for a, b, expected in comparisons:
-            rows.append(_comparison(claim_id, claim, pooled, metric, a, b, expected))
+            rows.append(_comparison(claim_id, claim, pooled, metric, cast[a], cast[b], expected))
     verdicts: dict[str, str] = {}
     for row in rows:
         claim_id = str(row["claim_id"])

@@ -2,7 +2,8 @@
 
 Columns are (env, behaviour) in the order env1..env5 x (H-Indep-R, H-To-R, H-Away-R); names not
 in the paper (user-added envs or behaviours, S9) follow, sorted. Rows are metric x planner in the
-order CASI (0.6), CASI (0.3), CA, then other planners sorted. Bold: within each column and metric,
+order CASI (0.6), CASI (0.3), CA, the extensions' planners (noise-aware variants, the
+unconstrained baseline), then other planners sorted. Bold: within each column and metric,
 every planner whose mean equals the lowest (to :data:`TIE_RTOL`) is bold; cells without data are
 not compared.
 """
@@ -29,6 +30,11 @@ PLANNER_LABELS: Mapping[str, str] = {
     "casi_06": "CASI (0.6)",
     "casi_03": "CASI (0.3)",
     "ca": "CA",
+    # Beyond the paper (README): the noise-aware variants and the unconstrained baseline.
+    "casi_06_pn": "CASI (0.6) pn",
+    "casi_03_pn": "CASI (0.3) pn",
+    "ca_pn": "CA pn",
+    "none": "None",
 }
 TABLE_METRICS: Mapping[str, str] = {
     "n_itr": "#Itr",
@@ -85,7 +91,7 @@ def order_humans(names: Iterable[str]) -> list[str]:
 
 
 def order_planners(names: Iterable[str]) -> list[str]:
-    """Planners: casi_06, casi_03, ca, then others sorted."""
+    """Planners: casi_06, casi_03, ca, the extensions' (:data:`PLANNER_LABELS`), others sorted."""
     return order_names(names, tuple(PLANNER_LABELS))
 
 

@@ -27,7 +27,20 @@ HUMANS = ("indep", "to_robot", "away_robot")
 PLANNERS = ("ca", "casi_06", "casi_03")
 N_TRIALS = 5
 SUBSTEPS = 100
-OMEGA_JUDGED = {"ca": 0.3, "casi_06": 0.6, "casi_03": 0.3}
+OMEGA_JUDGED = {
+    **{"ca": 0.3, "casi_06": 0.6, "casi_03": 0.3},
+    **{"none": 0.3, "ca_pn": 0.3, "casi_06_pn": 0.6, "casi_03_pn": 0.3},
+}
+#: ``planner.safety`` of the planners a synthetic sweep may have (others leave it out).
+SAFETY = {
+    "ca": "ca",
+    "casi_06": "casi",
+    "casi_03": "casi",
+    "none": "none",
+    "ca_pn": "ca",
+    "casi_06_pn": "casi",
+    "casi_03_pn": "casi",
+}
 OBSTACLES = {"env1": ([2, 11], [6, 9]), "env2": ([6, 13], [3, 7])}
 IMPACT_FACTOR = 2.0 / 3.0  # (e + 1) / (1/mR + 1/mH) with e=1, mR=1, mH=0.5 (S5)
 COLLISION_SUBSTEPS = range(40, 45)
@@ -51,6 +64,7 @@ class Sweep:
 def n_itr(env: str, human: str, planner: str, trial: int) -> int:
     """Planted #Itr."""
     base = 20 + 2 * ENVS.index(env) + HUMANS.index(human) if env in ENVS else 20
+    planner = planner.removesuffix("_pn")  # a noise-aware variant is planted like its standard
     if planner == "casi_06":
         return base - 4 - trial % 2
     if planner == "casi_03":
@@ -89,8 +103,12 @@ def config_of(key: Key) -> dict[str, Any]:
     return {
         "env": {"name": env, "obstacle": {"ix": ix, "iy": iy}},
         "human": {"name": human},
-        "planner": {"name": planner, "omega_max": OMEGA_JUDGED.get(planner, 0.3)},
-        "robot": {"goal": [0.2, 0.5]},
+        "planner": {
+            "name": planner,
+            "omega_max": OMEGA_JUDGED.get(planner, 0.3),
+            **({"safety": SAFETY[planner]} if planner in SAFETY else {}),
+        },
+        "robot": {"goal": [0.2, 0.5], "dt": 1.0},
         "safety": {"collision_distance": 0.05},
         "trial": trial,
     }
