@@ -96,6 +96,37 @@ report: $(STAMP) ## Rebuild every committed report from the committed records (n
 	    --out $(RESULTS)/ablation/report/fig_away_paths.png; \
 	fi
 
+# Beyond the paper (README): the stress test of the safe-impact constraint and the noise-aware
+# ellipsoids, each a sweep whose compact records and report are committed.
+NOISE_AWARE_PAIRS := --pair ca=ca_pn --pair casi_06=casi_06_pn --pair casi_03=casi_03_pn
+
+.PHONY: stress
+stress: $(STAMP) ## Stress test: a lunging human, planners none/CA/CASI (600 trials), records and report (results/stress/)
+	$(PY) -m pipeline.run -m experiment=stress results_dir=$(RESULTS)/stress hydra.launcher.n_jobs=$(JOBS)
+	$(PY) -m analysis.compact $(RESULTS)/stress $(RESULTS)/stress/records --force --margin $(CONTACT_MARGIN)
+	$(MAKE) --no-print-directory report-stress
+
+.PHONY: report-stress
+report-stress: $(STAMP) ## Rebuild results/stress/report from its committed records (no simulation)
+	$(PY) -m analysis $(RESULTS)/stress/records --out $(RESULTS)/stress/report
+	$(PY) -m analysis.audit $(RESULTS)/stress/records --out $(RESULTS)/stress/report
+	$(PY) -m analysis.check_report $(RESULTS)/stress/records $(RESULTS)/stress/report
+	$(PY) -m analysis.impacts $(RESULTS)/stress/records --out $(RESULTS)/stress/impacts > /dev/null
+
+.PHONY: noise-aware
+noise-aware: $(STAMP) ## Noise-aware ellipsoids: the *_pn planners on env1+env2 (540 trials), records and report (results/noise_aware/)
+	$(PY) -m pipeline.run -m experiment=noise_aware results_dir=$(RESULTS)/noise_aware hydra.launcher.n_jobs=$(JOBS)
+	$(PY) -m analysis.compact $(RESULTS)/noise_aware $(RESULTS)/noise_aware/records --force --margin $(CONTACT_MARGIN)
+	$(MAKE) --no-print-directory report-noise-aware
+
+.PHONY: report-noise-aware
+report-noise-aware: $(STAMP) ## Rebuild results/noise_aware/report and its pairing with results/paper (no simulation)
+	$(PY) -m analysis $(RESULTS)/noise_aware/records --out $(RESULTS)/noise_aware/report
+	$(PY) -m analysis.audit $(RESULTS)/noise_aware/records --out $(RESULTS)/noise_aware/report
+	$(PY) -m analysis.check_report $(RESULTS)/noise_aware/records $(RESULTS)/noise_aware/report
+	$(PY) -m analysis.variants $(RESULTS)/paper/records $(RESULTS)/noise_aware/records $(NOISE_AWARE_PAIRS) \
+	  --out $(RESULTS)/noise_aware/paired > /dev/null
+
 .PHONY: smoke
 smoke: $(STAMP) ## A small sweep (18 trials) and its analysis (results/smoke/)
 	$(PY) -m pipeline.run -m experiment=smoke results_dir=$(RESULTS)/smoke hydra.launcher.n_jobs=$(JOBS)

@@ -1,0 +1,76 @@
+"""The committed runs beyond the paper (README "Beyond the paper") are what their records give.
+
+Like ``results/paper`` (tests/analysis/test_analysis_compact.py): each report is rebuilt from
+the committed compact records and compared file by file (``analysis.check_report``), and the
+pairing of the noise-aware planners with the paper's is rebuilt and compared byte for byte.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from analysis.check_report import check_report
+from analysis.impacts import main as impacts_main
+from analysis.variants import main as variants_main
+
+REPO = Path(__file__).resolve().parents[2]
+RESULTS = REPO / "results"
+#: The pairs of `make report-noise-aware` (Makefile NOISE_AWARE_PAIRS).
+NOISE_AWARE_PAIRS = ("ca=ca_pn", "casi_06=casi_06_pn", "casi_03=casi_03_pn")
+
+
+def _committed(run: str) -> Path:
+    records = RESULTS / run / "records"
+    if not (records / "compact.json").is_file():
+        pytest.skip(f"no committed {run} run: {records.relative_to(REPO)} is absent")
+    return records
+
+
+@pytest.mark.parametrize("run", ["stress", "noise_aware"])
+def test_committed_report_is_reproduced(run: str) -> None:
+    records = _committed(run)
+    result = check_report(records, RESULTS / run / "report")
+    assert result.ok, "\n".join(d.describe() for d in result.differences)
+
+
+def test_committed_pairing_of_the_noise_aware_planners_is_reproduced(tmp_path: Path) -> None:
+    records = _committed("noise_aware")
+    pairs = [arg for pair in NOISE_AWARE_PAIRS for arg in ("--pair", pair)]
+    out = tmp_path / "paired"
+    arguments = ["results/paper/records", "results/noise_aware/records", *pairs]
+    assert records == RESULTS / "noise_aware" / "records"
+    here = Path.cwd()
+    os.chdir(REPO)  # the sources are named relative to the repository in VARIANTS.md
+    try:
+        assert variants_main([*arguments, "--out", str(out)]) == 0
+    finally:
+        os.chdir(here)
+    committed = RESULTS / "noise_aware" / "paired"
+    for name in ("VARIANTS.md", "variants.csv"):
+        assert (out / name).read_bytes() == (committed / name).read_bytes(), name
+
+
+def test_the_stress_test_does_test_safe_impact() -> None:
+    """What experiment=stress was built for (docs/method.md S13.3): the unconstrained baseline
+    has collisions above Omega_max = 0.3, recounted by the audit from the sub-steps."""
+    _committed("stress")
+    audit = pd.read_csv(RESULTS / "stress" / "report" / "audit_collisions.csv")
+    baseline = audit.loc[audit["planner"] == "none"]
+    assert (baseline["max_impact_potential"] > 0.3).any()
+
+
+def test_committed_impacts_of_the_stress_run_are_reproduced(tmp_path: Path) -> None:
+    _committed("stress")
+    here = Path.cwd()
+    os.chdir(REPO)  # the records are named relative to the repository in IMPACTS.md
+    try:
+        assert impacts_main(["results/stress/records", "--out", str(tmp_path)]) == 0
+    finally:
+        os.chdir(here)
+    for name in ("IMPACTS.md", "impacts.csv"):
+        committed = RESULTS / "stress" / "impacts" / name
+        assert (tmp_path / name).read_bytes() == committed.read_bytes(), name
