@@ -34,11 +34,13 @@ from analysis.compare import POOLED, compare_runs, load_run
 from analysis.figures import planner_colour, save_figure
 from analysis.tables import TABLE_METRICS, human_label, planner_label
 
-#: Compared metrics (trial level) and their names.
+#: Compared metrics (trial level) and their names. PlanTime is left out: it is a wall time of
+#: the machine and its load at the time (S6.1), and a variant's sweep may evaluate its NLP
+#: interpreted where the standard run used compiled code (README "Compiled NLPs").
 METRICS: Mapping[str, str] = {
     "containment_position_rate": "in E_p^1",
     "containment_velocity_rate": "in E_v^1",
-    **TABLE_METRICS,
+    **{k: v for k, v in TABLE_METRICS.items() if k != "plan_time_mean"},
 }
 #: Nominal coverage of the one-step ellipsoid ``E(c, diag(2 (beta s_j)^2))`` when the 1-s
 #: displacement is Gaussian with per-axis standard deviation ``s_j`` (S4 step 1): the sum of the
@@ -180,7 +182,7 @@ def variants_markdown(
             if row.empty:
                 continue
             r = row.iloc[0]
-            digits = 3 if metric in ("plan_time_mean",) or "rate" in metric else 2
+            digits = 3 if "rate" in metric else 2
             rb = "-" if not np.isfinite(r["rank_biserial"]) else f"{r['rank_biserial']:+.2f}"
             lines.append(
                 f"| {name} | {label[s][0]} | {label[s][1]} | {int(r['n_pairs'])} | "
@@ -254,9 +256,17 @@ def fig_variants(
         plt.Rectangle((0, 0), 1, 1, facecolor="white", edgecolor="black", hatch=h)
         for h in ("", "//")
     ]
-    axes[1].legend(handles, ["latent sigma (standard)", "predictive sigma (pn)"], loc="best")
-    fig.suptitle(f"Noise-aware ellipsoids, paired trials (n = {len(variants)} per side)")
-    fig.tight_layout()
+    fig.legend(
+        handles,
+        ["latent sigma (standard)", "predictive sigma (pn)"],
+        loc="lower center",
+        ncol=2,
+        bbox_to_anchor=(0.5, 0.0),
+    )
+    counts = variants["planner"].value_counts()
+    n = f"{counts.min()}" if counts.min() == counts.max() else f"{counts.min()}-{counts.max()}"
+    fig.suptitle(f"Noise-aware ellipsoids against the standard planners, {n} pairs per planner")
+    fig.tight_layout(rect=(0.0, 0.08, 1.0, 1.0))
     return fig
 
 
