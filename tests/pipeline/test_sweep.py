@@ -38,7 +38,7 @@ from records import (
     json_text,
     trial_dir,
 )
-from tests.pipeline.conftest import compose_plain
+from tests.pipeline.conftest import CONF_DIR, compose_plain
 from tests.pipeline.sweeping import (
     SWEEP_TIMEOUT_S,
     TINY_KEYS,
@@ -442,7 +442,8 @@ def test_user_added_behaviour_is_swept_without_code_change(tmp_path: Path) -> No
         f"hydra.searchpath=[file://{conf}]",
         cwd=tmp_path,
     )
-    humans = {"away_robot", "indep", "mine", "to_robot"}
+    shipped = {path.stem for path in (CONF_DIR / "human").glob("*.yaml")}  # paper's + lunge
+    humans = {*shipped, "mine"}
     records = assert_all_ok(results, [("env1", h, "ca", 0) for h in sorted(humans)])
     mine = records[("env1", "mine", "ca", 0)]
     assert mine["config"]["human"]["name"] == "mine"
