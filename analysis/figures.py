@@ -476,6 +476,7 @@ def fig_impact_potential(
             ha="right",
             va="top",
             fontsize=FONT_SIZE - 1,
+            bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.85, "pad": 1.0},
         )
     ax.set_xlim(0.0, top)
     ax.set_xlabel("largest impact potential Omega = (2/3) ||vR - vH|| of a collision")
@@ -483,7 +484,8 @@ def fig_impact_potential(
     ax.set_title(
         f"Impact potential of all {every.size} collisions (above Omega_max: unsafe)", loc="left"
     )
-    ax.legend(loc="upper left", bbox_to_anchor=(0.5, 0.88), frameon=True, framealpha=1.0)
+    # Beside the axes: inside, it covers bars or the labels of the lines whatever the data.
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.text(0.5, -0.02, note, ha="center", va="top", fontsize=FONT_SIZE - 2, wrap=True)
     fig.tight_layout()
     return fig
