@@ -295,6 +295,24 @@ def log_marginal_likelihood(
     return values
 
 
+def _parameter_vector(
+    signal_variance: float, lengthscale: float, noise_variance: float, n_in: int
+) -> FloatArray:
+    """One output's parameters in the fit's layout ``[s^2, l_1..l_n_in, sn^2]``."""
+    return np.concatenate(([signal_variance], np.full(n_in, lengthscale), [noise_variance]))
+
+
+def _hyperparameters(parameters: FloatArray, noise_jitter: float) -> GPHyperparameters:
+    """Fitted ``[s^2, l_1..l_n_in, sn^2]`` per output (rows) -> hyper-parameters, the noise
+    variance fixed at its optimum + ``noise_jitter`` (S3)."""
+    n_in = parameters.shape[1] - 2
+    return GPHyperparameters(
+        signal_variance=parameters[:, 0],
+        lengthscales=parameters[:, 1 : 1 + n_in],
+        noise_variance=parameters[:, 1 + n_in] + noise_jitter,
+    )
+
+
 def fit_hyperparameters(
     inputs: ArrayLike,
     targets: ArrayLike,
@@ -346,12 +364,8 @@ def fit_hyperparameters(
     n_out = y.shape[1]
     squared_differences = _squared_differences(z)
     start = np.log(
-        np.concatenate(
-            (
-                [initial_signal_variance],
-                np.full(n_in, initial_lengthscale),
-                [initial_noise_variance],
-            )
+        _parameter_vector(
+            initial_signal_variance, initial_lengthscale, initial_noise_variance, n_in
         )
     )
     bounds = None if log_parameter_bounds is None else [log_parameter_bounds] * (n_in + 2)
@@ -393,11 +407,7 @@ def fit_hyperparameters(
             )
         optimum[j] = result.x
     parameters = np.exp(optimum)
-    return GPHyperparameters(
-        signal_variance=parameters[:, 0],
-        lengthscales=parameters[:, 1 : 1 + n_in],
-        noise_variance=parameters[:, 1 + n_in] + noise_jitter,
-    )
+    return _hyperparameters(parameters, noise_jitter)
 
 
 # ------------------------------------------------------------------ the original's GPy fit
@@ -585,22 +595,14 @@ def fit_hyperparameters_gpy(
     z, y = _check_data(inputs, targets)
     n_in, n_out = z.shape[1], y.shape[1]
     start = _logexp_inverse(
-        np.concatenate(
-            (
-                [initial_signal_variance],
-                np.full(n_in, initial_lengthscale),
-                [initial_noise_variance],
-            )
+        _parameter_vector(
+            initial_signal_variance, initial_lengthscale, initial_noise_variance, n_in
         )
     )
     parameters = np.stack(
         [_fit_output_gpy(z, y[:, j], start, max_iterations) for j in range(n_out)]
     )
-    return GPHyperparameters(
-        signal_variance=parameters[:, 0],
-        lengthscales=parameters[:, 1 : 1 + n_in],
-        noise_variance=parameters[:, 1 + n_in] + noise_jitter,
-    )
+    return _hyperparameters(parameters, noise_jitter)
 
 
 @dataclass(frozen=True)
