@@ -37,7 +37,7 @@ import pandas as pd
 
 from analysis.claims import evaluate_claims
 from analysis.collect import InputError, gather, trials_frame, write_trials_csv
-from analysis.compare import POOLED, compare_runs, load_run
+from analysis.compare import POOLED, compare_runs, load_run, shared_metrics
 from analysis.stats import pooled_tests
 from analysis.tables import human_label, order_planners, planner_label
 
@@ -105,9 +105,7 @@ def build_report(
     for name, trials in profiles.items():
         if name == CORRECTED:
             continue
-        # Summaries written before a metric existed lack its column: compared without it.
-        metrics = [m for m in METRICS if m in corrected and m in trials]
-        table = compare_runs(corrected, trials, metrics)
+        table = compare_runs(corrected, trials, shared_metrics(corrected, trials, METRICS))
         table.insert(0, "profile", name)
         attribution.append(table)
     claims = []

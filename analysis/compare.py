@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import argparse
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -72,6 +72,12 @@ def _pairs(a: pd.DataFrame, b: pd.DataFrame, metric: str) -> pd.DataFrame:
     keys = list(KEY_COLUMNS)
     merged = a[[*keys, metric]].merge(b[[*keys, metric]], on=keys, suffixes=("_a", "_b"))
     return merged.dropna(subset=[f"{metric}_a", f"{metric}_b"])
+
+
+def shared_metrics(a: pd.DataFrame, b: pd.DataFrame, metrics: Iterable[str]) -> list[str]:
+    """The ``metrics`` that both trial tables have values of (a table written before a metric
+    existed lacks its column, or has it empty)."""
+    return [m for m in metrics if m in a and m in b and a[m].notna().any() and b[m].notna().any()]
 
 
 def compare_runs(
@@ -168,11 +174,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    # By default every metric both runs have (a trials.csv written before a column existed
-    # lacks it); a metric asked for by name must be there.
-    metrics = args.metric or [
-        m for m in METRICS if m in a and m in b and a[m].notna().any() and b[m].notna().any()
-    ]
+    # By default every metric both runs have; a metric asked for by name must be there.
+    metrics = args.metric or shared_metrics(a, b, METRICS)
     table = compare_runs(a, b, metrics)
     if table.empty or int(table["n_pairs"].max()) == 0:
         print(f"error: {args.run_a} and {args.run_b} have no trial in common", file=sys.stderr)
