@@ -98,6 +98,45 @@ def test_same_trial_twice_is_identical(settings_for: SettingsFor) -> None:
         np.testing.assert_array_equal(value, second.trajectory.arrays[key])
 
 
+@pytest.mark.parametrize("warm", [False, True])
+def test_warm_start_starts_each_solve_from_the_shifted_stored_plan(
+    settings_for: SettingsFor, monkeypatch: pytest.MonkeyPatch, warm: bool
+) -> None:
+    """S6.1: ``solver.warm_start`` (off by default) starts every solve after the first from the
+    stored plan shifted by one with u = 0 appended; off, every solve starts from the QP."""
+    from pipeline.planner import Planner
+
+    guesses: list[np.ndarray | None] = []
+    controls: list[np.ndarray] = []
+    solve = Planner.solve
+
+    def spy(self: Planner, *args: object, initial_guess: np.ndarray | None = None) -> object:
+        guesses.append(None if initial_guess is None else np.array(initial_guess))
+        result = solve(self, *args, initial_guess=initial_guess)  # type: ignore[arg-type]
+        controls.append(np.array(result.control))
+        return result
+
+    monkeypatch.setattr(Planner, "solve", spy)
+    outcome = run_trial(
+        settings_for("planner=ca", "trial=2", "loop.max_steps=5", f"solver.warm_start={warm}")
+    )
+    statuses = [s.plan_status for s in outcome.steps]
+    assert len(guesses) == len(statuses) >= 3
+    assert guesses[0] is None  # the first solve has no earlier plan: the human-free QP
+    if not warm:
+        assert all(g is None for g in guesses)
+        return
+    stored = np.zeros((4, 2))  # the RecedingHorizon's plan, replayed from the solves
+    for k in range(len(guesses) - 1):
+        if statuses[k] == "feasible":
+            stored = controls[k]
+        else:
+            stored = np.vstack([stored[1:], np.zeros((1, 2))])
+        expected = np.vstack([stored[1:], np.zeros((1, 2))]).ravel()
+        np.testing.assert_array_equal(guesses[k + 1], expected)
+    assert not np.array_equal(guesses[1], np.zeros(8))
+
+
 def test_planners_share_seed_and_initial_data(settings_for: SettingsFor) -> None:
     """S1.5: the seed derives from (env, behaviour, trial), not from the planner."""
     outcomes = [
