@@ -448,6 +448,10 @@ class Planner:
         options: dict[str, Any] = {
             "print_time": spec.solver.print_time,
             "record_time": True,
+            # CasADi's multipliers of the parameters, computed after IPOPT has finished: ~1 ms
+            # per solve for the GP's thousands of parameters, and never used (speed only: the
+            # solve and its statistics are unchanged).
+            "calc_lam_p": False,
             "ipopt": dict(spec.solver.ipopt),
         }
         self._solver_options = options
