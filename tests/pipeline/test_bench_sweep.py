@@ -28,7 +28,7 @@ def _typed(row: dict[str, str]) -> dict[str, Any]:
         elif column in INTEGER:
             out[column] = int(float(text)) if column != "seed" else int(text)
         else:
-            out[column] = float(text)
+            out[column] = float(text) if text else math.nan
     return out
 
 
@@ -43,13 +43,15 @@ def test_the_committed_trials_equal_themselves() -> None:
 
 
 def test_a_changed_value_is_named() -> None:
-    rows = _rows(5)
+    rows = _rows(6)
     rows[2]["n_itr"] += 1
     rows[3]["min_distance"] = math.nextafter(rows[3]["min_distance"], math.inf)  # the last bit
     rows[4]["seed"] += 1  # 64-bit seeds are compared exactly, not as floats
+    rows[5]["iterations_mean"] += 0.5  # the solves' IPOPT iterations (analysis.collect)
     lines = compare(rows, COMMITTED_TRIALS)
-    assert " 2 of 5 trials identical" in lines[0]
+    assert " 2 of 6 trials identical" in lines[0]
     assert "n_itr" in lines[1] and "min_distance" in lines[2] and "seed" in lines[3]
+    assert "iterations_mean" in lines[4]
 
 
 def test_a_results_folder_is_a_reference_too(settings_for: Callable[..., TrialSettings]) -> None:
