@@ -436,8 +436,10 @@ def provenance_section(inputs: ReportInputs) -> list[str]:
     walls = [r.provenance.wall_time_s for r in records if r.provenance.wall_time_s is not None]
     lines.append("")
     if starts and ends:
+        span = datetime.fromisoformat(ends[-1]) - datetime.fromisoformat(starts[0])
         lines.append(
-            f"Trials ran from {starts[0]} to {ends[-1]}; total trial wall time {sum(walls):.0f} s."
+            f"Trials ran from {starts[0]} to {ends[-1]} ({span.total_seconds():.0f} s from the "
+            f"first start to the last end); total trial wall time {sum(walls):.0f} s."
         )
     hashes = Counter(r.config_hash for r in records)
     lines.append(f"Config hashes: {len(hashes)} distinct over {len(records)} records.")

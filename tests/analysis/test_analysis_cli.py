@@ -64,6 +64,8 @@ def test_report_sections(analysed: Path) -> None:
     assert "![fig6_itr](fig6_itr.png)" in text
     assert "zero_method=`wilcox`" in text
     assert synthetic.COMMIT in text
+    # Every synthetic trial ran from 00:00:00 to 00:00:02 for 1.5 s: the sweep's span is 2 s.
+    assert "(2 s from the first start to the last end); total trial wall time 135 s." in text
     assert "trial 0, step 2" in text  # the planted plan-enters-ellipsoid step of Fig. 4
     assert "smallest attainable p" in text
     # The planted collisions (Omega 0.2, 0.45, 0.7) and their counts against both thresholds.
