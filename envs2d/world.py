@@ -28,6 +28,11 @@ the start of the step and kept constant, and contact with the human is detected 
 (S8's collision distance) at the positions of that sub-step's collision pass. S8's collisions are
 judged on the recorded distances, not on these flags.
 
+Both queries (projection and crossing) are skipped where the human's circle, or the centre's
+path, is clear of every static box by more than 1e-6 m: there they cannot find anything, so
+this broad phase changes no result (``World.broad_phase``; the tests compare it with querying
+at every sub-step).
+
 Integration order per sub-step: noise jump and projection, then ``space.step(dt)`` (pymunk
 integrates positions, detects contacts, then integrates velocities with the applied force), then
 the projection, then recording.
@@ -56,6 +61,8 @@ _STATIC_CATEGORY = 0b001
 _HUMAN_CATEGORY = 0b010
 _ROBOT_CATEGORY = 0b100
 _STATIC_QUERY_FILTER = pymunk.ShapeFilter(categories=_HUMAN_CATEGORY, mask=_STATIC_CATEGORY)
+#: Clearance (m) beyond which the broad phase skips pymunk's queries; far above any rounding.
+_BROAD_PHASE_MARGIN = 1e-6
 
 
 @dataclass(frozen=True)
@@ -203,6 +210,10 @@ class World:
     Call :meth:`reset` before the first :meth:`step`.
     """
 
+    broad_phase: bool = True
+    """Skip pymunk's static queries where no static box is near: speed only, the same result
+    (``False`` queries at every sub-step; the tests compare the two)."""
+
     def __init__(
         self,
         environment: Environment,
@@ -228,6 +239,7 @@ class World:
         self._space: pymunk.Space | None = None
         self._human, self._human_shape, self._robot, self._robot_shape = self._make_agents()
         self._static_shapes: list[pymunk.Shape] = []
+        self._static_bounds: list[tuple[float, float, float, float]] = []
         self._contact = False
 
     # ----------------------------------------------------------------------------------------
@@ -259,7 +271,9 @@ class World:
         space.gravity = (0.0, 0.0)
         space.collision_slop = self.params.collision_slop
         space.iterations = self.params.solver_iterations
-        self._static_shapes = self._make_static_shapes(space) if self.params.solid_obstacles else []
+        boxes = self._static_box_list() if self.params.solid_obstacles else []
+        self._static_bounds = [(b.x0, b.x1, b.y0, b.y1) for b in boxes]
+        self._static_shapes = [self._add_static_box(space, box) for box in boxes]
         for shape in self._static_shapes:
             shape.filter = pymunk.ShapeFilter(categories=_STATIC_CATEGORY, mask=_HUMAN_CATEGORY)
             shape.elasticity = 0.0
@@ -301,23 +315,40 @@ class World:
         robot_shape.filter = pymunk.ShapeFilter(categories=_ROBOT_CATEGORY, mask=_HUMAN_CATEGORY)
         return human, human_shape, robot, robot_shape
 
-    def _make_static_shapes(self, space: pymunk.Space) -> list[pymunk.Shape]:
+    def _static_box_list(self) -> list[ObstacleBox]:
+        """The four walls outside the box and the obstacle (S1.2, S2.4)."""
         low, high = self.grid.box
         t = self.params.wall_thickness
-        boxes = [
+        return [
             ObstacleBox(low - t, high + t, low - t, low),  # bottom wall
             ObstacleBox(low - t, high + t, high, high + t),  # top wall
             ObstacleBox(low - t, low, low, high),  # left wall
             ObstacleBox(high, high + t, low, high),  # right wall
             self.environment.obstacle_box(self.grid),  # the obstacle (S1.2)
         ]
-        shapes: list[pymunk.Shape] = []
-        for box in boxes:
-            corners = [(box.x0, box.y0), (box.x1, box.y0), (box.x1, box.y1), (box.x0, box.y1)]
-            shape = pymunk.Poly(space.static_body, corners, radius=0.0)
-            space.add(shape)
-            shapes.append(shape)
-        return shapes
+
+    @staticmethod
+    def _add_static_box(space: pymunk.Space, box: ObstacleBox) -> pymunk.Shape:
+        corners = [(box.x0, box.y0), (box.x1, box.y0), (box.x1, box.y1), (box.x0, box.y1)]
+        shape = pymunk.Poly(space.static_body, corners, radius=0.0)
+        space.add(shape)
+        return shape
+
+    def _near_static(self, x0: float, y0: float, x1: float, y1: float, reach: float) -> bool:
+        """Whether the box spanned by two points, grown by ``reach`` and a margin, meets a static
+        box: the broad phase of :meth:`_stop_at_static_crossing` (the segment between the
+        points, reach 0) and :meth:`_project_out_of_static_shapes` (the circle: both points its
+        centre, reach its radius). Where it says no, pymunk's query cannot find anything.
+        """
+        if not self.broad_phase:
+            return True
+        grow = reach + _BROAD_PHASE_MARGIN
+        lo_x, hi_x = (x0 - grow, x1 + grow) if x0 <= x1 else (x1 - grow, x0 + grow)
+        lo_y, hi_y = (y0 - grow, y1 + grow) if y0 <= y1 else (y1 - grow, y0 + grow)
+        for bx0, bx1, by0, by1 in self._static_bounds:  # plain floats: ~3x faster than boxes
+            if bx0 < hi_x and lo_x < bx1 and by0 < hi_y and lo_y < by1:
+                return True
+        return False
 
     # ----------------------------------------------------------------------------------------
     # state
@@ -386,6 +417,8 @@ class World:
         acceleration = None if robot_acceleration is None else np.asarray(robot_acceleration, float)
         n = p.substeps_per_step
         noise = self._rng.normal(0.0, p.noise_sigma * math.sqrt(p.substep), size=(n, 2))
+        jumps = [(float(x), float(y)) for x, y in noise]  # as _vec would give, once per step
+        forces = [_vec(u) for u in plan.applied_controls]
         states = np.empty((4, n + 1, 2))
         contact = np.zeros(n + 1, dtype=bool)
         self._record(states, 0)
@@ -393,11 +426,11 @@ class World:
             if acceleration is not None:  # mid-sub-step velocity: exact quadratic path
                 self._robot.velocity = _vec(start_velocity + acceleration * (i + 0.5) * p.substep)
             before_noise = self._human.position
-            self._human.position = before_noise + _vec(noise[i])
+            self._human.position = before_noise + jumps[i]
             self._stop_at_static_crossing(before_noise, stop_velocity=False)
             self._project_out_of_static_shapes()
             before_step = self._human.position
-            self._human.force = _vec(plan.applied_controls[i // p.substeps_per_control])
+            self._human.force = forces[i // p.substeps_per_control]
             self._contact = False
             space.step(p.substep)
             self._stop_at_static_crossing(before_step, stop_velocity=True)
@@ -465,7 +498,7 @@ class World:
         the face, and the velocity component into the face is removed.
         """
         end = self._human.position
-        if end == start:
+        if end == start or not self._near_static(start.x, start.y, end.x, end.y, 0.0):
             return
         hit = self.space.segment_query_first(start, end, 0.0, _STATIC_QUERY_FILTER)
         if hit is None:
@@ -479,8 +512,12 @@ class World:
     def _project_out_of_static_shapes(self) -> None:
         """Move the human out of any static shape along the contact normal (see module notes)."""
         space = self.space
+        radius = self.params.human_radius
         for _ in range(self.params.max_projection_passes):
             space.reindex_shapes_for_body(self._human)
+            centre = self._human.position
+            if not self._near_static(centre.x, centre.y, centre.x, centre.y, radius):
+                return
             deepest_distance = 0.0
             normal = pymunk.Vec2d(0.0, 0.0)
             for info in space.shape_query(self._human_shape):

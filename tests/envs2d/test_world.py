@@ -272,3 +272,55 @@ def test_unbounded_plan_rebounds_off_the_top_wall() -> None:
         drops[margin] = 0.606 - trajectory.human_position[-1, 1]
     assert drops[None] > 0.15  # thrown 15+ cm down, away from its goal (y = 0.5), in 1 s
     assert drops[0.01] < 0.1  # settles toward its goal region only
+
+
+@pytest.mark.parametrize(
+    ("env_name", "behaviour_name", "robot", "noise_sigma"),
+    [
+        ("env1", "away_robot", PARKED_ROBOT, 0.05),  # walks the top wall (H-Away-R)
+        ("env2", "to_robot", (0.55, 0.1), 0.3),  # large noise jumps into walls and obstacle
+        ("env3", "indep", PARKED_ROBOT, 0.05),
+    ],
+)
+def test_broad_phase_changes_nothing(
+    env_name: str,
+    behaviour_name: str,
+    robot: tuple[float, float],
+    noise_sigma: float,
+    environments: dict[str, Environment],
+    behaviours: dict[str, HumanBehaviour],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The broad phase (World.broad_phase) only skips pymunk queries that cannot find anything:
+    with and without it the sub-step trajectories are bit-identical, and the queries it kept
+    did run (the human came close to a static shape), while most were skipped."""
+    import pymunk
+
+    calls = {"shape": 0, "segment": 0}
+    shape_query, segment_query = pymunk.Space.shape_query, pymunk.Space.segment_query_first
+
+    def counted_shape(self: pymunk.Space, *args: object) -> object:
+        calls["shape"] += 1
+        return shape_query(self, *args)  # type: ignore[arg-type]
+
+    def counted_segment(self: pymunk.Space, *args: object) -> object:
+        calls["segment"] += 1
+        return segment_query(self, *args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(pymunk.Space, "shape_query", counted_shape)
+    monkeypatch.setattr(pymunk.Space, "segment_query_first", counted_segment)
+    params = WorldParams(noise_sigma=noise_sigma)
+    runs, counts = {}, {}
+    for broad in (False, True):
+        monkeypatch.setattr(World, "broad_phase", broad)
+        calls.update(shape=0, segment=0)
+        runs[broad] = _rollout(
+            environments[env_name], behaviours[behaviour_name], 3, 12, robot, params
+        )
+        counts[broad] = dict(calls)
+    for full, broad in zip(runs[False], runs[True], strict=True):
+        for key in ("human_position", "human_velocity", "robot_position", "robot_velocity"):
+            np.testing.assert_array_equal(getattr(full, key), getattr(broad, key))
+        np.testing.assert_array_equal(full.contact, broad.contact)
+    assert 0 < counts[True]["shape"] < counts[False]["shape"]
+    assert counts[True]["segment"] < counts[False]["segment"]
