@@ -917,6 +917,11 @@ class RecedingHorizon:
         """The stored plan's controls ``(T, 2)`` after the last :meth:`step` (a copy)."""
         return self._plan.copy()
 
+    def shifted(self) -> np.ndarray:
+        """The stored plan shifted by one step, the safety stop ``u = 0`` appended (S6.2): what
+        an infeasible solve leaves stored, and the warm start of the next solve (S6.1)."""
+        return np.vstack([self._plan[1:], np.zeros((1, DIM))])
+
     def step(self, result: PlanResult) -> tuple[np.ndarray, PlanStatus]:
         """Store or shift the plan for one step and return the control to execute (S6.2).
 
@@ -940,8 +945,7 @@ class RecedingHorizon:
             self._remaining = self._plan.shape[0]
             status = "feasible"
         else:
-            # Shift by one and append the safety stop u = 0.
-            self._plan = np.vstack([self._plan[1:], np.zeros((1, DIM))])
+            self._plan = self.shifted()
             self._remaining = max(self._remaining - 1, 0)
             status = "shifted" if self._remaining > 0 else "stop"
             if status == "stop" and self.execute_infeasible:

@@ -37,7 +37,7 @@ from pipeline.gp import (
     fit_hyperparameters_gpy,
 )
 from pipeline.metrics import judge_step, judge_step_original
-from pipeline.planner import DIM, Planner, PlannerSpec, RecedingHorizon, rollout
+from pipeline.planner import Planner, PlannerSpec, RecedingHorizon, rollout
 from pipeline.provenance import utc_now
 from pipeline.seeds import trial_generators, trial_seed
 
@@ -252,9 +252,8 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
             p_r, v_r, p_h, step_planner.gp.pack(posterior), initial_guess=warm_guess
         )
         control, plan_status = receding.step(result)
-        if settings.planner.solver.warm_start:  # S6.1 option: the next solve starts from
-            # the stored plan shifted by one, with the safety stop u = 0 appended.
-            warm_guess = np.vstack([receding.plan[1:], np.zeros((1, DIM))]).ravel()
+        if settings.planner.solver.warm_start:  # S6.1 option
+            warm_guess = receding.shifted().ravel()
         stored = receding.plan
         plan_positions, plan_velocities = rollout(p_r, v_r, list(stored), dt)
 
