@@ -28,7 +28,14 @@ from analysis.records import (
     load_records,
     relative_path,
 )
-from records import BOOKKEEPING_KEYS, PairingProblem, TrialKey, pairing_problems, trial_dir
+from records import (
+    BOOKKEEPING_KEYS,
+    PairingProblem,
+    TrialKey,
+    iterations_mean,
+    pairing_problems,
+    trial_dir,
+)
 from records import config_differences as differing_keys
 
 KEY_COLUMNS = ("env", "human", "planner", "trial")
@@ -350,13 +357,6 @@ def collect(loaded: LoadResult, manifest: LoadedManifest | None) -> Collection:
     )
 
 
-def _iterations_mean(record: LoadedRecord) -> float | None:
-    """Mean IPOPT iterations per solve of the trial: the load-independent twin of PlanTime."""
-    if not record.steps:
-        return None
-    return float(np.mean([step.iterations for step in record.steps]))
-
-
 def _row(record: LoadedRecord, n_files: int, root: Path) -> dict[str, Any]:
     summary = record.summary
     row: dict[str, Any] = {
@@ -382,7 +382,7 @@ def _row(record: LoadedRecord, n_files: int, root: Path) -> dict[str, Any]:
             n_safe_collisions=summary.n_safe_collisions,
             n_unsafe_collisions=summary.n_unsafe_collisions,
             plan_time_mean=summary.plan_time_mean,
-            iterations_mean=_iterations_mean(record),
+            iterations_mean=iterations_mean(record.steps),
             feasible_share=summary.feasible_share,
             min_distance=summary.min_distance,
             containment_position_rate=summary.containment_position_rate,

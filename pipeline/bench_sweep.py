@@ -212,9 +212,9 @@ def _result_row(record: records.TrialRecord) -> dict[str, Any]:
     row = {f.name: getattr(record.key, f.name) for f in dataclasses.fields(record.key)}
     row.update(seed=record.seed, status=record.status, omega_max_judged=record.omega_max_judged)
     row.update({c: summary[c] for c in RESULT_COLUMNS if c in summary})
-    # trials.csv's mean IPOPT iterations per solve (analysis.collect), NaN without a solve.
-    solves = [step.iterations for step in record.steps]
-    row["iterations_mean"] = float(np.mean(solves)) if solves else math.nan
+    # trials.csv's mean IPOPT iterations per solve (empty there, NaN here, without a solve).
+    iterations = records.iterations_mean(record.steps)
+    row["iterations_mean"] = math.nan if iterations is None else iterations
     return row
 
 

@@ -203,6 +203,14 @@ def min_distance(trajectory: Trajectory) -> float:
     return float(np.linalg.norm(offset, axis=-1).min())
 
 
+def iterations_mean(steps: Sequence[Step]) -> float | None:
+    """Mean IPOPT iterations per solve of a trial's steps (``trials.csv``'s ``iterations_mean``,
+    the load-independent twin of PlanTime); None for a trial without a solve."""
+    if not steps:
+        return None
+    return float(np.mean([step.iterations for step in steps]))
+
+
 def _differ(a: float, b: float) -> bool:
     if math.isnan(a) or math.isnan(b):
         return math.isnan(a) != math.isnan(b)
