@@ -4,6 +4,7 @@ Reads every ``record.json`` under DIR (or, if DIR is a compact copy made by
 ``python -m analysis.compact``, its compact records: docs/records.md), checks them against
 ``DIR/manifest.json``, and writes into the report directory: trials.csv, table2.{md,tex,csv},
 wilcoxon.csv, claims.csv, audit_collisions.csv, audit_summary.csv, audit_disagreements.csv,
+human_motion.csv (the human's rebounds and contacts, analysis.human_motion),
 provenance.csv, the figures (fig6_itr, fig_itr_distribution, fig4_snapshot; PNG and PDF) and
 REPORT.md. All of them are functions of the records alone (files are named relative to DIR), so a
 report can be rebuilt and compared (``python -m analysis.check_report``); the provenance of the
@@ -67,6 +68,7 @@ from analysis.figures import (
     fig_safe_collisions,
     save_figure,
 )
+from analysis.human_motion import cell_motions, motion_frame, motion_section
 from analysis.records import LoadedRecord, TrialKey
 from analysis.report import (
     ReportInputs,
@@ -287,6 +289,8 @@ def run(args: argparse.Namespace, command: str) -> int:
     tests.to_csv(out_dir / "wilcoxon.csv", index=False)
     audit = audit_records(collection.ok_records, args.omega_max, root)
     write_audit(audit, out_dir)
+    motions = cell_motions(collection.ok_records)
+    motion_frame(motions).to_csv(out_dir / "human_motion.csv", index=False)
     unsafe_judged: dict[str, int] = {}
     for event in audit.events:
         if not event.safe_judged:
@@ -364,6 +368,7 @@ def run(args: argparse.Namespace, command: str) -> int:
         allow_mixed=args.allow_mixed,
         arguments=tuple(option_arguments(args)),
         figure_planners=tuple(layout.planners),
+        motion_lines=tuple(motion_section(motions)),
     )
     report = write_report(render_report(inputs), out_dir)
     write_analysis_run(analysis_run(inputs), out_dir)

@@ -64,6 +64,8 @@ class ReportInputs:
     """The analysis options without the directories (recorded in ``analysis_run.json``)."""
     figure_planners: tuple[str, ...] = ()
     """Planners in display order (the tables' order)."""
+    motion_lines: tuple[str, ...] = ()
+    """The section on the simulated human's motion (``analysis.human_motion.motion_section``)."""
 
 
 def _bullets(items: Sequence[str], limit: int = MAX_LISTED) -> list[str]:
@@ -615,6 +617,7 @@ def render_report(inputs: ReportInputs) -> str:
     lines.append("")
     lines += impact_section(inputs)
     lines += containment_section(inputs)
+    lines += list(inputs.motion_lines)
     lines += audit_section(inputs)
     lines += completeness_section(inputs)
     lines += provenance_section(inputs)

@@ -38,9 +38,15 @@ class HumanQPParams:
     applied_duration: float = 1.0
     """Time over which the plan's first controls are applied: one environment step, in s (S2.3)."""
     position_box: tuple[float, float] | None = None
-    """Bounds ``lo <= p_k <= hi`` on every planned position, per axis, or None (S2.3 as written:
-    no bound). The world fills it in from the box the human lives in (``fidelity.human_qp_box``):
-    a plan through a wall that the pymunk world then stops makes the human rebound."""
+    """Bounds ``lo <= p_k <= hi`` on every planned position, per axis, or None (no bound, the
+    first version of S2.3). The world fills it in from the box the human lives in
+    (``fidelity.human_plan``): a plan through a wall that the pymunk world then stops makes the
+    human rebound."""
+    obstacle: tuple[float, float, float, float] | None = None
+    """``(x0, x1, y0, y1)``: a box the planned positions stay out of (the obstacle grown by the
+    human's radius, S2.3), or None. Each planned position ``p_k`` is kept on the outer side of
+    one face of the box, the face that separates the reference point ``r(kD)`` from it best
+    (:func:`position_bounds`): one linear constraint per step, so the QP stays convex."""
     max_active_set_iterations: int = 200
     """Guard of the active-set solve when ``position_box`` binds."""
 
@@ -197,11 +203,12 @@ def solve_human_qp(
     hessian_inv_c = scipy.linalg.cho_solve(factor, c)
     multiplier = (c @ unconstrained + v0) / (c @ hessian_inv_c)
     controls = unconstrained - np.outer(hessian_inv_c, multiplier)
-    if params.position_box is not None:
-        lo, hi = params.position_box
+    if params.position_box is not None or params.obstacle is not None:
+        lower, upper = position_bounds(target, params.position_box, params.obstacle)
         for axis in range(2):
+            lo, hi = lower[:, axis], upper[:, axis]
             planned = free_position[:, axis] + g @ controls[:, axis]
-            if planned.min() < lo or planned.max() > hi:
+            if np.any(planned < lo) or np.any(planned > hi):
                 controls[:, axis] = _bounded_axis(
                     hessian, rhs[:, axis], c, -v0[axis], g, free_position[:, axis], lo, hi, params
                 )
@@ -213,6 +220,70 @@ def solve_human_qp(
     )
 
 
+#: The faces of an obstacle box a planned position can be kept behind, in tie-break order:
+#: (axis, the side of the face the position stays on, index of the face in (x0, x1, y0, y1)).
+#: ``-1``: ``p[axis] <= face`` (left of x0, below y0); ``+1``: ``p[axis] >= face``.
+_FACES: tuple[tuple[int, int, int], ...] = ((0, -1, 0), (0, 1, 1), (1, -1, 2), (1, 1, 3))
+
+
+def position_bounds(
+    targets: FloatArray,
+    box: tuple[float, float] | None,
+    obstacle: tuple[float, float, float, float] | None,
+) -> tuple[FloatArray, FloatArray]:
+    """Per-step, per-axis bounds ``lower <= p_k <= upper`` of the human's plan (S2.3).
+
+    The walls give the box on every step. The obstacle is not convex to stay out of, so each
+    step keeps the planned position on the outer side of one face of the box ``obstacle``: the
+    face whose outside the reference point ``r(kD)`` lies deepest in (a separating half-plane
+    between the point and the box; where the reference cuts a corner of the box, the face it
+    penetrates least). A face whose outside leaves no room inside the walls (an obstacle that
+    touches a wall) is never chosen. Faces are axis-aligned, so each constraint bounds one axis
+    and the axes stay separate.
+
+    Parameters
+    ----------
+    targets : ndarray, shape (N, 2)
+        The reference points ``r(kD)``, k = 1..N.
+    box : (low, high) or None
+        The walls: the same bounds on both axes, or None.
+    obstacle : (x0, x1, y0, y1) or None
+        The box to stay out of, or None.
+
+    Returns
+    -------
+    lower, upper : ndarray, shape (N, 2)
+        ``-inf`` / ``inf`` where nothing bounds.
+    """
+    n = targets.shape[0]
+    lower = np.full((n, 2), -np.inf)
+    upper = np.full((n, 2), np.inf)
+    if box is not None:
+        lower[:] = box[0]
+        upper[:] = box[1]
+    if obstacle is None:
+        return lower, upper
+    faces = [
+        (axis, side, obstacle[index])
+        for axis, side, index in _FACES
+        if (box is None)
+        or (side < 0 and obstacle[index] > box[0])
+        or (side > 0 and obstacle[index] < box[1])
+    ]
+    if not faces:
+        raise HumanQPError(f"the obstacle {obstacle} leaves no room inside the box {box}")
+    # Depth of each reference point outside each face (negative: on the obstacle's side).
+    depth = np.stack([side * (targets[:, axis] - value) for axis, side, value in faces], axis=1)
+    chosen = np.argmax(depth, axis=1)  # ties: the first face in _FACES order
+    for k, face in enumerate(chosen):
+        axis, side, value = faces[face]
+        if side < 0:
+            upper[k, axis] = min(upper[k, axis], value)
+        else:
+            lower[k, axis] = max(lower[k, axis], value)
+    return lower, upper
+
+
 def _bounded_axis(
     hessian: FloatArray,
     rhs: FloatArray,
@@ -220,32 +291,40 @@ def _bounded_axis(
     rest_value: float,
     position_map: FloatArray,
     free_position: FloatArray,
-    lo: float,
-    hi: float,
+    lo: FloatArray,
+    hi: FloatArray,
     params: HumanQPParams,
 ) -> FloatArray:
-    """One axis of the QP with the box ``lo <= p_k <= hi``: a primal active-set method.
+    """One axis of the QP with the bounds ``lo_k <= p_k <= hi_k``: a primal active-set method.
 
     ``min 1/2 u^T H u - rhs^T u`` s.t. ``rest_row^T u = rest_value`` and
-    ``lo - free_k <= G_k u <= hi - free_k``. Violated bounds are made active (as equalities) one
-    at a time, the most violated first; an active bound whose multiplier has the wrong sign is
-    released. The problem is strictly convex, so the point where no bound is violated and every
-    multiplier has its sign is the unique optimum (KKT).
+    ``lo_k - free_k <= G_k u <= hi_k - free_k``. Violated bounds are made active (as
+    equalities) one at a time, the most violated first; an active bound whose multiplier has the
+    wrong sign is released. The problem is strictly convex, so the point where no bound is
+    violated and every multiplier has its sign is the unique optimum (KKT).
     """
     n = hessian.shape[0]
-    active: dict[int, float] = {}  # step k -> the bound it is held at
+    active: dict[int, bool] = {}  # step k -> held at its upper bound (True) or its lower one
     for _ in range(params.max_active_set_iterations):
         rows = [rest_row, *(position_map[k] for k in active)]
-        values = [rest_value, *(bound - free_position[k] for k, bound in active.items())]
+        values = [
+            rest_value,
+            *((hi[k] if upper else lo[k]) - free_position[k] for k, upper in active.items()),
+        ]
         a = np.array(rows)
         kkt = np.block([[hessian, a.T], [a, np.zeros((len(rows), len(rows)))]])
-        solution = np.linalg.solve(kkt, np.concatenate([rhs, values]))
+        try:
+            solution = np.linalg.solve(kkt, np.concatenate([rhs, values]))
+        except np.linalg.LinAlgError as error:
+            raise HumanQPError(
+                f"the human's QP has contradicting active bounds at steps {sorted(active)}"
+            ) from error
         u, multipliers = solution[:n], solution[n:]
         # H u - rhs + A^T lambda = 0: an upper bound needs lambda >= 0, a lower one lambda <= 0.
         wrong = [
             k
             for k, lam in zip(active, multipliers[1:], strict=True)
-            if (active[k] == hi and lam < -1e-12) or (active[k] == lo and lam > 1e-12)
+            if (active[k] and lam < -1e-12) or (not active[k] and lam > 1e-12)
         ]
         if wrong:
             del active[wrong[0]]
@@ -256,8 +335,8 @@ def _bounded_axis(
         worst = int(np.argmax(excess))
         if excess[worst] <= 1e-12:
             return u
-        active[worst] = hi if planned[worst] > hi else lo
+        active[worst] = bool(planned[worst] > hi[worst])
     raise HumanQPError(
-        f"the human's QP with the box [{lo}, {hi}] did not converge in "
+        f"the human's QP with its position bounds did not converge in "
         f"{params.max_active_set_iterations} active-set iterations"
     )

@@ -57,6 +57,7 @@ from envs2d.reference import Reference, ReferenceParams, reference_trajectory
 
 _HUMAN_COLLISION_TYPE = 1
 _ROBOT_COLLISION_TYPE = 2
+_STATIC_COLLISION_TYPE = 3
 _STATIC_CATEGORY = 0b001
 _HUMAN_CATEGORY = 0b010
 _ROBOT_CATEGORY = 0b100
@@ -108,11 +109,22 @@ class WorldParams:
     clip_margin: float = 1e-5
     """ORIGINAL 2.4: with ``solid_obstacles = False``, positions are clipped into the box shrunk
     by this margin (and the robot, when the caller asks for it, into its own box)."""
-    qp_box_margin: float | None = None
-    """S2.3 (``fidelity.human_qp_box``): the human's QP keeps every planned position in the box
-    shrunk by this margin, or plans without bounds (None, S2.3 as written). With solid walls, a
-    plan through a wall is stopped by it and the rest of the open-loop controls then throw the
-    human back (docs/fidelity.md, "Why H-Away-R differs")."""
+    qp_box_margin: float | None = 0.01
+    """S2.3 (``fidelity.human_plan``): the human's QP keeps every planned position in the box
+    shrunk by this margin (by default the human's radius: where the solid world lets its centre
+    go), or plans without bounds (None, the first version of S2.3). With solid
+    walls, a plan through a wall is stopped by it and the rest of the open-loop controls then
+    throw the human back (docs/fidelity.md, "Why H-Away-R differed")."""
+    qp_obstacle: bool = True
+    """S2.3 (``fidelity.human_plan``): the human's QP keeps every planned position out of the
+    obstacle grown by ``human_radius``, one face per step (:func:`envs2d.human_qp.position_bounds`),
+    or does not know the obstacle (False)."""
+    track_plan_on_contact: bool = True
+    """S2.4 (``fidelity.human_plan``): once a static shape has changed the human's velocity in a
+    step (a contact, or a stopped crossing), the rest of the step's forces add what brings the
+    velocity back to the plan's at every sub-step, so a blocked motion is never turned into a
+    push away from the shape (True); or the controls stay open loop (False, the first version
+    of S2.4). Steps without such a contact are the same either way."""
     velocity_clip: float = 100.0 - 1e-5
     """ORIGINAL 2.4: with ``solid_obstacles = False``, each human velocity component is clipped
     to +-this after every step (it never binds: the human walks at ~0.1 m/s)."""
@@ -173,6 +185,9 @@ class StepTrajectory:
         The recorded states.
     contact : ndarray of bool, shape (S + 1,)
         Whether pymunk detected robot-human contact during sub-step ``i``; ``contact[0]`` is False.
+    static_contact : ndarray of bool, shape (S + 1,)
+        Whether the human touched a static shape during sub-step ``i`` (a pymunk contact, a
+        stopped crossing, or a projection out of the shape); ``static_contact[0]`` is False.
     human_plan : HumanPlan
         The human's QP solution of this step (S2.3); its first controls were applied.
     reference : Reference
@@ -185,6 +200,7 @@ class StepTrajectory:
     robot_position: FloatArray
     robot_velocity: FloatArray
     contact: npt.NDArray[np.bool_]
+    static_contact: npt.NDArray[np.bool_]
     human_plan: HumanPlan = field(repr=False)
     reference: Reference = field(repr=False)
 
@@ -235,12 +251,18 @@ class World:
             low, high = self.grid.box
             margin = self.params.qp_box_margin
             self._qp = dataclasses.replace(self._qp, position_box=(low + margin, high - margin))
+        if self.params.qp_obstacle:
+            box, grow = environment.obstacle_box(self.grid), self.params.human_radius
+            self._qp = dataclasses.replace(
+                self._qp, obstacle=(box.x0 - grow, box.x1 + grow, box.y0 - grow, box.y1 + grow)
+            )
         self._rng = rng
         self._space: pymunk.Space | None = None
         self._human, self._human_shape, self._robot, self._robot_shape = self._make_agents()
         self._static_shapes: list[pymunk.Shape] = []
         self._static_bounds: list[tuple[float, float, float, float]] = []
         self._contact = False
+        self._static_contact = False
 
     # ----------------------------------------------------------------------------------------
     # construction
@@ -276,6 +298,7 @@ class World:
         self._static_shapes = [self._add_static_box(space, box) for box in boxes]
         for shape in self._static_shapes:
             shape.filter = pymunk.ShapeFilter(categories=_STATIC_CATEGORY, mask=_HUMAN_CATEGORY)
+            shape.collision_type = _STATIC_COLLISION_TYPE
             shape.elasticity = 0.0
             shape.friction = 0.0
         # Fresh bodies for a fresh space: nothing (cached impulses, arbiters) survives a reset.
@@ -290,6 +313,12 @@ class World:
             _ROBOT_COLLISION_TYPE,
             begin=self._on_robot_contact,
             pre_solve=self._on_robot_contact,
+        )
+        space.on_collision(
+            _HUMAN_COLLISION_TYPE,
+            _STATIC_COLLISION_TYPE,
+            begin=self._on_static_contact,
+            pre_solve=self._on_static_contact,
         )
         self._space = space
         if self._static_penetration() < 0.0:
@@ -421,21 +450,32 @@ class World:
         forces = [_vec(u) for u in plan.applied_controls]
         states = np.empty((4, n + 1, 2))
         contact = np.zeros(n + 1, dtype=bool)
+        static_contact = np.zeros(n + 1, dtype=bool)
+        # The plan's velocity, as the open-loop forces would make it (S2.4: tracked once a static
+        # shape has changed the human's velocity in this step).
+        planned_velocity = start.human_velocity.copy()
+        tracking = False
         self._record(states, 0)
         for i in range(n):
             if acceleration is not None:  # mid-sub-step velocity: exact quadratic path
                 self._robot.velocity = _vec(start_velocity + acceleration * (i + 0.5) * p.substep)
             before_noise = self._human.position
             self._human.position = before_noise + jumps[i]
-            self._stop_at_static_crossing(before_noise, stop_velocity=False)
-            self._project_out_of_static_shapes()
+            touched = self._stop_at_static_crossing(before_noise, stop_velocity=False)
+            touched |= self._project_out_of_static_shapes()
             before_step = self._human.position
-            self._human.force = forces[i // p.substeps_per_control]
+            force = forces[i // p.substeps_per_control]
+            self._human.force = self._tracking_force(force, planned_velocity) if tracking else force
             self._contact = False
+            self._static_contact = False
             space.step(p.substep)
-            self._stop_at_static_crossing(before_step, stop_velocity=True)
-            self._project_out_of_static_shapes()
+            blocked = self._static_contact
+            blocked |= self._stop_at_static_crossing(before_step, stop_velocity=True)
+            touched |= blocked | self._project_out_of_static_shapes()
+            planned_velocity += np.asarray(force) * (p.substep / p.human_mass)
+            tracking |= blocked and p.track_plan_on_contact
             contact[i + 1] = self._contact
+            static_contact[i + 1] = touched
             if acceleration is not None:
                 self._robot.velocity = _vec(start_velocity + acceleration * (i + 1) * p.substep)
             self._record(states, i + 1)
@@ -451,8 +491,27 @@ class World:
             robot_position=states[2],
             robot_velocity=states[3],
             contact=contact,
+            static_contact=static_contact,
             human_plan=plan,
             reference=reference,
+        )
+
+    def _tracking_force(
+        self, force: tuple[float, float], planned_velocity: FloatArray
+    ) -> tuple[float, float]:
+        """The plan's force plus what restores the plan's velocity within one sub-step (S2.4).
+
+        A static shape that stopped part of the motion leaves the velocity short of the plan's;
+        open loop, the rest of the plan's controls (meant to brake the motion the plan counted
+        on) would then drive the human away from the shape. Restoring the planned velocity
+        keeps the human against the shape for as long as its plan heads into it, and lets it
+        move on with its plan afterwards.
+        """
+        gain = self.params.human_mass / self.params.substep
+        vx, vy = self._human.velocity
+        return (
+            force[0] + gain * (float(planned_velocity[0]) - vx),
+            force[1] + gain * (float(planned_velocity[1]) - vy),
         )
 
     def _clip_human(self) -> None:
@@ -478,6 +537,12 @@ class World:
         arbiter.process_collision = False
         self._contact = True
 
+    def _on_static_contact(
+        self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object
+    ) -> None:
+        # Resolved as usual (the shapes are solid); only noted, for S2.4's tracking.
+        self._static_contact = True
+
     def _static_penetration(self) -> float:
         """Signed distance (< 0: overlap) of the deepest overlap with a static shape, or 0."""
         self.space.reindex_shapes_for_body(self._human)
@@ -488,7 +553,7 @@ class World:
                     deepest = min(deepest, point.distance)
         return deepest
 
-    def _stop_at_static_crossing(self, start: pymunk.Vec2d, stop_velocity: bool) -> None:
+    def _stop_at_static_crossing(self, start: pymunk.Vec2d, stop_velocity: bool) -> bool:
         """Undo a move whose centre path entered a static shape (see module notes).
 
         The centre of a contained circle never enters a static shape, so if the segment from
@@ -499,25 +564,30 @@ class World:
         """
         end = self._human.position
         if end == start or not self._near_static(start.x, start.y, end.x, end.y, 0.0):
-            return
+            return False
         hit = self.space.segment_query_first(start, end, 0.0, _STATIC_QUERY_FILTER)
         if hit is None:
-            return
+            return False
         self._human.position = hit.point + hit.normal * self.params.human_radius
         if not stop_velocity:
-            return
+            return True
         inward = min(0.0, self._human.velocity.dot(hit.normal))
         self._human.velocity = self._human.velocity - hit.normal * inward
+        return True
 
-    def _project_out_of_static_shapes(self) -> None:
-        """Move the human out of any static shape along the contact normal (see module notes)."""
+    def _project_out_of_static_shapes(self) -> bool:
+        """Move the human out of any static shape along the contact normal (see module notes).
+
+        Returns whether it was moved.
+        """
         space = self.space
         radius = self.params.human_radius
+        moved = False
         for _ in range(self.params.max_projection_passes):
             space.reindex_shapes_for_body(self._human)
             centre = self._human.position
             if not self._near_static(centre.x, centre.y, centre.x, centre.y, radius):
-                return
+                return moved
             deepest_distance = 0.0
             normal = pymunk.Vec2d(0.0, 0.0)
             for info in space.shape_query(self._human_shape):
@@ -528,10 +598,12 @@ class World:
                         deepest_distance = point.distance
                         normal = info.contact_point_set.normal
             if deepest_distance >= 0.0:
-                return
+                return moved
             # The normal points from the human into the static shape; distance < 0 is the depth.
             self._human.position = self._human.position + normal * deepest_distance
+            moved = True
         space.reindex_shapes_for_body(self._human)
+        return moved
 
 
 def _vec(value: npt.ArrayLike) -> tuple[float, float]:

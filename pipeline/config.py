@@ -679,7 +679,9 @@ def build_settings(
 _SET_BY_FIDELITY: dict[str, dict[str, str]] = {
     "world": {
         "solid_obstacles": "fidelity.solid_obstacles",
-        "qp_box_margin": "fidelity.human_qp_box",
+        "qp_box_margin": "fidelity.human_plan",
+        "qp_obstacle": "fidelity.human_plan",
+        "track_plan_on_contact": "fidelity.human_plan",
     },
     "reachability": {
         "radius": "fidelity.radius",
@@ -696,15 +698,20 @@ def _apply_fidelity(
     solver: SolverOptions,
 ) -> tuple[WorldParams, ReachabilityParams, SolverOptions]:
     """Route the switches that live in the world, the reachability and the solver (S12)."""
-    margins = {
-        "world": world.human_radius,
-        "original": fidelity.original_qp_box_margin,
-        "none": None,
+    # human_plan -> (QP box margin, QP knows the obstacle, plan tracked after a contact)
+    human_plans = {
+        "world": (world.human_radius, True, True),
+        "original": (fidelity.original_qp_box_margin, False, False),
+        "unaware": (None, False, False),
+        "box": (world.human_radius, False, False),
     }
+    margin, obstacle, track = human_plans[fidelity.human_plan]
     world = dataclasses.replace(
         world,
         solid_obstacles=fidelity.solid_obstacles,
-        qp_box_margin=margins[fidelity.human_qp_box],
+        qp_box_margin=margin,
+        qp_obstacle=obstacle,
+        track_plan_on_contact=track,
     )
     reachability = dataclasses.replace(
         reachability,

@@ -24,7 +24,7 @@ import numpy as np
 
 #: The allowed values of each two-way switch: (corrected, original).
 CHOICES: dict[str, tuple[str, str]] = {
-    "human_qp_box": ("none", "original"),
+    "human_plan": ("world", "original"),
     "dataset_rule": ("fixed", "original"),
     "robot_execution": ("planned", "original"),
     "infeasible_fallback": ("stop", "infeasible_control"),
@@ -40,7 +40,7 @@ CHOICES: dict[str, tuple[str, str]] = {
 }
 
 #: Values a switch accepts besides its corrected and original ones.
-EXTRA_CHOICES: dict[str, tuple[str, ...]] = {"human_qp_box": ("world",)}
+EXTRA_CHOICES: dict[str, tuple[str, ...]] = {"human_plan": ("unaware", "box")}
 
 #: The boolean switches and their corrected value.
 BOOLEAN_SWITCHES: dict[str, bool] = {"solid_obstacles": True}
@@ -58,13 +58,16 @@ class FidelityParams:
     solid_obstacles: bool = True
     """S11.1, ORIGINAL 2.4: the obstacle and walls are solid in the pymunk world (True), or the
     human passes through them and is clipped into the box after every step (False)."""
-    human_qp_box: str = "none"
-    """ORIGINAL 2.3: bounds on the human QP's planned positions. ``none`` = S2.3 as written, no
-    bound; with the solid walls of S2.4 a plan through a wall is stopped by it and the rest of the
-    open-loop controls throw the human back (docs/fidelity.md, "Why H-Away-R differs").
-    ``original`` = the original's box, shrunk by ``original_qp_box_margin``; ``world`` = the box
-    shrunk by the human's radius, where the solid world lets the human's centre go (the remedy
-    docs/fidelity.md recommends)."""
+    human_plan: str = "world"
+    """S2.3, S2.4, ORIGINAL 2.3: what the human's trajectory optimisation knows of its static
+    world, and how its plan is executed. ``world`` = every planned position inside the box
+    shrunk by the human's radius and outside the obstacle grown by it (one face per step), and
+    a contact that blocks the motion never turns the step's controls into a push back (the plan's
+    velocity is tracked after it); ``original`` = the original's box, shrunk by
+    ``original_qp_box_margin``, no obstacle, open loop. Two more values keep the earlier
+    versions of this project's human for the ablation: ``unaware`` = no bound, open loop (the
+    first corrected profile, whose human rebounded off walls and obstacle: docs/fidelity.md,
+    "Why H-Away-R differed"); ``box`` = the box shrunk by the radius, open loop."""
     original_qp_box_margin: float = 1e-6
     """ORIGINAL 2.3: the original's bounds ``p_k in [-0.125 + 1e-6, 0.625 - 1e-6]``."""
     dataset_rule: str = "fixed"

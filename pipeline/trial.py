@@ -22,7 +22,7 @@ import records
 from envs2d.dataset import InitialDataset, initial_dataset
 from envs2d.grid import Grid
 from envs2d.mdp import Policy, solve_policy
-from envs2d.world import World
+from envs2d.world import StepTrajectory, World
 from pipeline import record as rec
 from pipeline.codegen import CodegenOptions
 from pipeline.config import TrialSettings
@@ -165,6 +165,13 @@ def initial_model(settings: TrialSettings) -> InitialModel:
     else:
         _INITIAL_MODELS.move_to_end(key)
     return model
+
+
+def _planned_displacement(trajectory: StepTrajectory) -> np.ndarray:
+    """The human's planned displacement over the step (S2.3): its QP's position after the
+    applied controls, minus the position at the start of the step."""
+    plan = trajectory.human_plan
+    return _array(plan.positions[plan.n_applied - 1] - trajectory.human_position[0])
 
 
 def dataset_digest(inputs: np.ndarray, outputs: np.ndarray) -> str:
@@ -325,6 +332,8 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
                 contained_position=contains(result.position_ellipsoids[0], p_h_next),
                 contained_velocity=contains(result.velocity_ellipsoids[0], displacement / dt),
                 collision=event,
+                human_plan_displacement=_planned_displacement(trajectory),
+                static_substeps=int(np.count_nonzero(trajectory.static_contact[1:])),
             )
         )
         # S7.2e: new pair (input [pH_t, pR_t], output the 1-s displacement), posterior only.
@@ -352,6 +361,7 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
         ),
         dataset_sha256=dataset_digest(data.inputs, data.outputs),
         initial_inputs=_array(data.inputs),
+        initial_outputs=_array(data.outputs),
     )
     return TrialOutcome(
         seed=seed,

@@ -117,6 +117,9 @@ class GPRecord:
     initial_inputs: np.ndarray | None = field(default=None, metadata=shaped("n_initial", "n_in"))
     """The initial dataset's GP inputs ``[pH, pR]`` (S2.5), the GP's training inputs before the
     trial adds its own (Fig. 4 draws them). Absent in records written before it was added."""
+    initial_outputs: np.ndarray | None = field(default=None, metadata=shaped("n_initial", "n_out"))
+    """The initial dataset's outputs, the human's 1-s displacements (S2.5): the report's
+    displacement statistics. Absent in records written before it was added."""
 
 
 @dataclass(frozen=True)
@@ -218,6 +221,12 @@ class Step:
     collision: Collision | None
     max_violation: float = math.nan
     """Largest constraint violation of the solver's answer; left out by a compact copy."""
+    human_plan_displacement: np.ndarray | None = field(default=None, metadata=shaped(2))
+    """The human's planned 1-s displacement (its QP's position after the applied controls minus
+    the start, S2.3), against which the report measures rebounds. Absent in older records."""
+    static_substeps: int | None = None
+    """Sub-steps of this step in which the human touched a static shape (S2.4: a contact, a
+    stopped crossing or a projection out of the obstacle or a wall). Absent in older records."""
     solver_plan: SolverPlan | None = None
     """Left out by a compact copy."""
 

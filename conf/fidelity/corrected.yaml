@@ -5,8 +5,8 @@
 fidelity:
   name: corrected
   solid_obstacles: true            # S11.1: obstacle and walls are solid pymunk shapes
-  human_qp_box: none                # S2.3 as written: no bound on the planned positions (see docs/fidelity.md)
-  original_qp_box_margin: 1.0e-6   # ORIGINAL 2.3 (used only by human_qp_box: original)
+  human_plan: world                # S2.3, S2.4: the plan keeps to the box and out of the obstacle; no rebound on contact
+  original_qp_box_margin: 1.0e-6   # ORIGINAL 2.3 (used only by human_plan: original)
   dataset_rule: fixed              # S11.2: 3 rollouts x loop.dataset_steps (= 45 pairs)
   dataset_max_steps: 21            # ORIGINAL 2.6 (used only by dataset_rule: original)
   robot_execution: planned         # S11.3: the robot moves at vR + u, as the planner predicts

@@ -5,8 +5,8 @@
 fidelity:
   name: original
   solid_obstacles: false           # ORIGINAL 2.4: no solid shapes; the human's state is clipped into the box
-  human_qp_box: original            # ORIGINAL 2.3: planned positions in [-0.125 + 1e-6, 0.625 - 1e-6]
-  original_qp_box_margin: 1.0e-6   # ORIGINAL 2.3 (used only by human_qp_box: original)
+  human_plan: original             # ORIGINAL 2.3: planned positions in [-0.125 + 1e-6, 0.625 - 1e-6], no obstacle, open loop
+  original_qp_box_margin: 1.0e-6   # ORIGINAL 2.3 (used only by human_plan: original)
   dataset_rule: original           # ORIGINAL 2.6: a rollout ends in the goal cell or after 21 steps
   dataset_max_steps: 21
   robot_execution: original        # ORIGINAL 2.4: float32 u as constant acceleration (pR + vR + u/2), clipped
