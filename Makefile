@@ -58,14 +58,14 @@ reproduce: $(STAMP) ## The whole study: 1350 trials on local workers, then the a
 	$(PY) -m pipeline.codegen build --jobs $(JOBS)
 	$(PY) -m pipeline.run -m experiment=paper results_dir=$(RESULTS)/paper hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/paper $(RESULTS)/paper/records --force --margin $(CONTACT_MARGIN)
-	$(MAKE) --no-print-directory report
+	$(MAKE) --no-print-directory report UPDATE=1
 
 .PHONY: reproduce-original
 reproduce-original: $(STAMP) ## The whole grid under the original's behaviour (fidelity=original, results/paper_original/)
 	$(PY) -m pipeline.codegen build --jobs $(JOBS) fidelity=original
 	$(PY) -m pipeline.run -m experiment=paper fidelity=original results_dir=$(RESULTS)/paper_original hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/paper_original $(RESULTS)/paper_original/records --force --margin $(CONTACT_MARGIN)
-	$(MAKE) --no-print-directory report
+	$(MAKE) --no-print-directory report UPDATE=1
 
 # The ablation's runs whose compact records are committed (the others: per-trial summaries only).
 ABLATION_RECORDS := solid_obstacles human_qp_box
@@ -74,27 +74,40 @@ ABLATION_RECORDS := solid_obstacles human_qp_box
 ablation: $(STAMP) ## Every fidelity switch flipped alone on env1+env2 (7560 trials), summaries and report (results/ablation/)
 	$(PY) -m pipeline.ablation --out $(RESULTS)/ablation/runs --jobs $(JOBS)
 	$(PY) -m analysis.ablation summarise $(RESULTS)/ablation/runs $(RESULTS)/ablation/summaries
+	$(PY) -m analysis.ablation baseline $(RESULTS)/paper/records $(RESULTS)/ablation/summaries/corrected.csv
+	$(PY) -m analysis.ablation baseline $(RESULTS)/paper_original/records $(RESULTS)/ablation/summaries/original.csv
 	for run in $(ABLATION_RECORDS); do \
 	  $(PY) -m analysis.compact $(RESULTS)/ablation/runs/$$run $(RESULTS)/ablation/records/$$run --force --margin $(CONTACT_MARGIN) || exit 1; \
 	done
-	$(MAKE) --no-print-directory report
+	$(MAKE) --no-print-directory report-ablation UPDATE=1
+
+# A report target checks before it writes: it rebuilds the report into a temporary folder and
+# compares it with the committed one (text exactly, numbers within a relative 1e-9: see
+# analysis/check_report.py), fails naming the first differing lines, and writes nothing. With
+# UPDATE=1 (what the run targets pass) a report that differs is replaced by its rebuild; one that
+# checks is left untouched either way.
+CHECK = $(PY) -m analysis.check_report $(if $(UPDATE),--update)
 
 .PHONY: report
-report: $(STAMP) ## Rebuild every committed report from the committed records (no simulation)
-	$(PY) -m analysis $(RESULTS)/paper/records --out $(RESULTS)/paper/report
-	$(PY) -m analysis.audit $(RESULTS)/paper/records --out $(RESULTS)/paper/report
-	$(PY) -m analysis.check_report $(RESULTS)/paper/records $(RESULTS)/paper/report
+report: $(STAMP) ## Check every committed report against its rebuild from the committed records (writes nothing; UPDATE=1 replaces one that differs)
+	$(CHECK) $(RESULTS)/paper/records $(RESULTS)/paper/report
 	@if [ -d $(RESULTS)/paper_original/records ]; then \
-	  $(PY) -m analysis $(RESULTS)/paper_original/records --out $(RESULTS)/paper_original/report && \
-	  $(PY) -m analysis.check_report $(RESULTS)/paper_original/records $(RESULTS)/paper_original/report; \
+	  $(CHECK) $(RESULTS)/paper_original/records $(RESULTS)/paper_original/report; \
 	fi
 	@if [ -d $(RESULTS)/ablation/summaries ]; then \
-	  $(PY) -m analysis.ablation report $(RESULTS)/ablation --corrected $(RESULTS)/paper/records --original $(RESULTS)/paper_original/records && \
-	  $(PY) -m analysis.ablation paths --cell env2,away_robot,ca --trial 0 --trial 2 --trial 4 --trial 5 --trial 8 \
-	    --run corrected=$(RESULTS)/paper/records --run human_qp_box=$(RESULTS)/ablation/records/human_qp_box \
-	    --run solid_obstacles=$(RESULTS)/ablation/records/solid_obstacles --run original=$(RESULTS)/paper_original/records \
-	    --out $(RESULTS)/ablation/report/fig_away_paths.png; \
+	  $(MAKE) --no-print-directory report-ablation; \
 	fi
+
+# The paths figure of the ablation report: its trials under corrected, two switches and original.
+ABLATION_PATHS := analysis.ablation paths --cell env2,away_robot,ca --trial 0 --trial 2 --trial 4 --trial 5 --trial 8 \
+  --run corrected=$(RESULTS)/paper/records --run human_qp_box=$(RESULTS)/ablation/records/human_qp_box \
+  --run solid_obstacles=$(RESULTS)/ablation/records/solid_obstacles --run original=$(RESULTS)/paper_original/records \
+  --out {out}/fig_away_paths.png
+
+.PHONY: report-ablation
+report-ablation: $(STAMP) ## Check results/ablation/report against its rebuild from results/ablation/ alone (UPDATE=1 replaces it)
+	$(CHECK) $(RESULTS)/ablation/report --writer "analysis.ablation report $(RESULTS)/ablation" \
+	  --writer "$(ABLATION_PATHS)"
 
 # Beyond the paper (README): the stress test of the safe-impact constraint and the noise-aware
 # ellipsoids, each a sweep whose compact records and report are committed.
@@ -104,28 +117,24 @@ NOISE_AWARE_PAIRS := --pair ca=ca_pn --pair casi_06=casi_06_pn --pair casi_03=ca
 stress: $(STAMP) ## Stress test: a lunging human, planners none/CA/CASI (600 trials), records and report (results/stress/)
 	$(PY) -m pipeline.run -m experiment=stress results_dir=$(RESULTS)/stress hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/stress $(RESULTS)/stress/records --force --margin $(CONTACT_MARGIN)
-	$(MAKE) --no-print-directory report-stress
+	$(MAKE) --no-print-directory report-stress UPDATE=1
 
 .PHONY: report-stress
-report-stress: $(STAMP) ## Rebuild results/stress/report from its committed records (no simulation)
-	$(PY) -m analysis $(RESULTS)/stress/records --out $(RESULTS)/stress/report
-	$(PY) -m analysis.audit $(RESULTS)/stress/records --out $(RESULTS)/stress/report
-	$(PY) -m analysis.check_report $(RESULTS)/stress/records $(RESULTS)/stress/report
-	$(PY) -m analysis.impacts $(RESULTS)/stress/records --out $(RESULTS)/stress/impacts > /dev/null
+report-stress: $(STAMP) ## Check results/stress/report and impacts against their rebuild (UPDATE=1 replaces them)
+	$(CHECK) $(RESULTS)/stress/records $(RESULTS)/stress/report
+	$(CHECK) $(RESULTS)/stress/impacts --writer "analysis.impacts $(RESULTS)/stress/records"
 
 .PHONY: noise-aware
 noise-aware: $(STAMP) ## Noise-aware ellipsoids: the *_pn planners on env1+env2 (540 trials), records and report (results/noise_aware/)
 	$(PY) -m pipeline.run -m experiment=noise_aware results_dir=$(RESULTS)/noise_aware hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/noise_aware $(RESULTS)/noise_aware/records --force --margin $(CONTACT_MARGIN)
-	$(MAKE) --no-print-directory report-noise-aware
+	$(MAKE) --no-print-directory report-noise-aware UPDATE=1
 
 .PHONY: report-noise-aware
-report-noise-aware: $(STAMP) ## Rebuild results/noise_aware/report and its pairing with results/paper (no simulation)
-	$(PY) -m analysis $(RESULTS)/noise_aware/records --out $(RESULTS)/noise_aware/report
-	$(PY) -m analysis.audit $(RESULTS)/noise_aware/records --out $(RESULTS)/noise_aware/report
-	$(PY) -m analysis.check_report $(RESULTS)/noise_aware/records $(RESULTS)/noise_aware/report
-	$(PY) -m analysis.variants $(RESULTS)/paper/records $(RESULTS)/noise_aware/records $(NOISE_AWARE_PAIRS) \
-	  --out $(RESULTS)/noise_aware/paired > /dev/null
+report-noise-aware: $(STAMP) ## Check results/noise_aware/report and its pairing with results/paper against their rebuild (UPDATE=1 replaces them)
+	$(CHECK) $(RESULTS)/noise_aware/records $(RESULTS)/noise_aware/report
+	$(CHECK) $(RESULTS)/noise_aware/paired \
+	  --writer "analysis.variants $(RESULTS)/paper/records $(RESULTS)/noise_aware/records $(NOISE_AWARE_PAIRS)"
 
 .PHONY: smoke
 smoke: $(STAMP) ## A small sweep (18 trials) and its analysis (results/smoke/)

@@ -55,6 +55,7 @@ from analysis.collect import (
     gather,
     list_files,
     trials_frame,
+    write_csv,
     write_trials_csv,
 )
 from analysis.figures import (
@@ -284,7 +285,7 @@ def run(args: argparse.Namespace, command: str) -> int:
     table = table2_frame(trials, layout, collection.expected_per_cell())
     write_table2(table, layout, note, out_dir)
     tests = tests_frame(trials, layout.planners, layout.conditions)
-    tests.to_csv(out_dir / "wilcoxon.csv", index=False)
+    write_csv(tests, out_dir / "wilcoxon.csv")
     audit = audit_records(collection.ok_records, args.omega_max, root)
     write_audit(audit, out_dir)
     unsafe_judged: dict[str, int] = {}
@@ -348,7 +349,7 @@ def run(args: argparse.Namespace, command: str) -> int:
         print(
             f"warning: --fig4 {args.fig4}: no ok records for both planners there", file=sys.stderr
         )
-    provenance_frame(collection).to_csv(out_dir / "provenance.csv", index=False)
+    write_csv(provenance_frame(collection), out_dir / "provenance.csv")
     inputs = ReportInputs(
         collection=collection,
         trials=trials,

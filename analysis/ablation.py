@@ -1,15 +1,21 @@
 """The fidelity ablation's summaries and report (docs/fidelity.md).
 
-Two steps, both pure functions of their inputs plus file I/O:
+Three steps, all pure functions of their inputs plus file I/O:
 
 * ``summarise RUNS SUMMARIES``: one per-trial table (the columns of a report's ``trials.csv``)
   per run directory under ``RUNS`` (one per switch, written by ``python -m pipeline.ablation``).
   Only these summaries are committed; the runs' full records are not (docs/fidelity.md gives
   their size).
-* ``report DIR --corrected RECORDS --original RECORDS``: compares every run with the corrected
-  baseline and the original, trial by trial (paired by env, behaviour, planner, trial), on the
-  cells of the ablation grid (env1, env2); writes ``DIR/report/``: ``REPORT.md``,
-  ``itr_by_profile.csv`` (mean #Itr of every profile per cell and planner),
+* ``baseline RECORDS SUMMARIES/NAME.csv``: the same table of a baseline, ``corrected``
+  (``results/paper/records``) or ``original`` (``results/paper_original/records``), restricted
+  to the ablation grid's environments. The ablation keeps its own copy of both baselines, so
+  that its report is a function of ``results/ablation/`` alone: a rerun of ``results/paper``
+  (whose PlanTime changes with every run, and whose code may have changed since) leaves the
+  ablation's report as it was and still reproducible.
+* ``report DIR [--out DIR/report]``: compares every run with the corrected baseline and the
+  original (``DIR/summaries/corrected.csv``, ``original.csv``), trial by trial (paired by env,
+  behaviour, planner, trial), on the cells of the ablation grid (env1, env2); writes
+  ``REPORT.md``, ``itr_by_profile.csv`` (mean #Itr of every profile per cell and planner),
   ``attribution.csv`` (each profile against corrected: per cell and pooled, with paired
   signed-rank tests), ``claims.csv`` (the paper's claims under every profile) and
   ``fig_ablation.png``.
@@ -17,8 +23,11 @@ Two steps, both pure functions of their inputs plus file I/O:
 Usage::
 
     python -m analysis.ablation summarise results/ablation/runs results/ablation/summaries
-    python -m analysis.ablation report results/ablation \\
-        --corrected results/paper/records --original results/paper_original/records
+    python -m analysis.ablation baseline results/paper/records \\
+        results/ablation/summaries/corrected.csv
+    python -m analysis.ablation baseline results/paper_original/records \\
+        results/ablation/summaries/original.csv
+    python -m analysis.ablation report results/ablation
 """
 
 from __future__ import annotations
@@ -36,7 +45,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.claims import evaluate_claims
-from analysis.collect import InputError, gather, trials_frame, write_trials_csv
+from analysis.collect import InputError, gather, trials_frame, write_csv, write_trials_csv
 from analysis.compare import POOLED, compare_runs, load_run, shared_metrics
 from analysis.stats import pooled_tests
 from analysis.tables import human_label, order_planners, planner_label
@@ -48,7 +57,7 @@ METRICS = ("n_itr", "n_safe_collisions", "plan_time_mean", "iterations_mean")
 #: The cells where the original and the corrected reproduction disagreed (the issue's question).
 AWAY = "away_robot"
 
-__all__ = ["CORRECTED", "ORIGINAL", "build_report", "main", "summarise"]
+__all__ = ["CORRECTED", "ORIGINAL", "baseline", "build_report", "main", "summarise"]
 
 
 def summarise(runs: Path, summaries: Path) -> list[Path]:
@@ -59,7 +68,8 @@ def summarise(runs: Path, summaries: Path) -> list[Path]:
     for run in sorted(p for p in runs.iterdir() if p.is_dir()):
         frame = trials_frame(gather(run, exclude=[run / "report"]))
         summaries.mkdir(parents=True, exist_ok=True)
-        written.append(write_trials_csv(frame, summaries / f"{run.name}.csv"))
+        # Exact: the summaries are the report's input, its tests must see the records' values.
+        written.append(write_trials_csv(frame, summaries / f"{run.name}.csv", exact=True))
     if not written:
         raise InputError(f"{runs} holds no run directory")
     return written
@@ -67,6 +77,35 @@ def summarise(runs: Path, summaries: Path) -> list[Path]:
 
 def _subset(trials: pd.DataFrame, envs: Sequence[str]) -> pd.DataFrame:
     return trials[trials["env"].isin(list(envs))].reset_index(drop=True)
+
+
+def baseline(records: Path, path: Path, envs: Sequence[str]) -> Path:
+    """Write a baseline's per-trial table on the ablation grid's environments (I/O).
+
+    Parameters
+    ----------
+    records
+        The baseline's records (raw or compact), e.g. ``results/paper/records``.
+    path
+        Target ``SUMMARIES/<corrected|original>.csv``.
+    envs
+        The ablation grid's environments.
+
+    Returns
+    -------
+    Path
+        ``path``.
+
+    Raises
+    ------
+    InputError
+        If ``records`` holds no trial in ``envs``.
+    """
+    frame = trials_frame(gather(records, exclude=[records / "report"]))
+    subset = _subset(frame, envs)
+    if subset.empty:
+        raise InputError(f"{records}: no trial in {', '.join(envs)}")
+    return write_trials_csv(subset, path, exact=True)
 
 
 def _commits(trials: pd.DataFrame) -> list[str]:
@@ -257,10 +296,10 @@ def write_report(
     """Write the report's files (I/O); returns the path of ``REPORT.md``."""
     out.mkdir(parents=True, exist_ok=True)
     names = list(sources)
-    tables["itr"].to_csv(out / "itr_by_profile.csv", index=False, float_format="%.6g")
-    tables["attribution"].to_csv(out / "attribution.csv", index=False, float_format="%.10g")
-    tables["claims"].to_csv(out / "claims.csv", index=False, float_format="%.10g")
-    tables["completeness"].to_csv(out / "completeness.csv", index=False)
+    write_csv(tables["itr"], out / "itr_by_profile.csv")
+    write_csv(tables["attribution"], out / "attribution.csv")
+    write_csv(tables["claims"], out / "claims.csv")
+    write_csv(tables["completeness"], out / "completeness.csv")
     _figure(tables["attribution"], [n for n in names if n != CORRECTED], out / "fig_ablation.png")
     complete = tables["completeness"]
     lines = [
@@ -372,6 +411,7 @@ def paths_figure(
         fontsize=8,
     )
     fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
@@ -384,10 +424,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     s = sub.add_parser("summarise", help="per-trial tables of the runs")
     s.add_argument("runs", type=Path)
     s.add_argument("summaries", type=Path)
+    b = sub.add_parser("baseline", help="a baseline's per-trial table on the ablation grid")
+    b.add_argument("records", type=Path, help="the baseline's records, raw or compact")
+    b.add_argument("summary", type=Path, help=f"SUMMARIES/{CORRECTED}.csv or {ORIGINAL}.csv")
+    b.add_argument("--envs", default="env1,env2")
     r = sub.add_parser("report", help="the ablation report")
     r.add_argument("directory", type=Path, help="holds summaries/; the report goes to report/")
-    r.add_argument("--corrected", type=Path, required=True)
-    r.add_argument("--original", type=Path, required=True)
+    r.add_argument("--out", type=Path, default=None, help="report folder (default DIR/report)")
     r.add_argument("--envs", default="env1,env2")
     r.add_argument("--trials", type=int, default=540, help="trials of a complete run")
     f = sub.add_parser("paths", help="both agents' paths of some trials under several runs")
@@ -409,17 +452,29 @@ def main(argv: Sequence[str] | None = None) -> int:
             for path in summarise(args.runs, args.summaries):
                 print(f"wrote {path}")
             return 0
+        if args.command == "baseline":
+            print(f"wrote {baseline(args.records, args.summary, args.envs.split(','))}")
+            return 0
         envs = args.envs.split(",")
-        sources = {CORRECTED: str(args.corrected), ORIGINAL: str(args.original)}
         summaries = args.directory / "summaries"
+        sources: dict[str, str] = {}
+        for name in (CORRECTED, ORIGINAL):  # the baselines first, then the switches
+            path = summaries / f"{name}.csv"
+            if not path.is_file():
+                raise InputError(
+                    f"{path}: no {name} baseline (python -m analysis.ablation baseline RECORDS "
+                    f"{path} writes it)"
+                )
+            sources[name] = str(path)
         for path in sorted(summaries.glob("*.csv")):
-            sources[path.stem] = str(path)
+            sources.setdefault(path.stem, str(path))
         profiles = {name: _subset(load_run(Path(src)), envs) for name, src in sources.items()}
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     tables = build_report(profiles, args.trials)
-    path = write_report(args.directory / "report", tables, sources, envs)
+    out = args.out if args.out is not None else args.directory / "report"
+    path = write_report(out, tables, sources, envs)
     print(f"wrote {path}")
     return 0
 

@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from analysis.collect import InputError, gather
+from analysis.collect import InputError, gather, write_csv
 from analysis.records import (
     LoadedRecord,
     NearContacts,
@@ -675,9 +675,9 @@ def write_audit(result: AuditResult, out_dir: Path) -> dict[str, Path]:
         "summary": out_dir / "audit_summary.csv",
         "disagreements": out_dir / "audit_disagreements.csv",
     }
-    events_frame(result).to_csv(paths["collisions"], index=False)
-    summary_frame(result).to_csv(paths["summary"], index=False)
-    disagreements_frame(result).to_csv(paths["disagreements"], index=False)
+    write_csv(events_frame(result), paths["collisions"])
+    write_csv(summary_frame(result), paths["summary"])
+    write_csv(disagreements_frame(result), paths["disagreements"])
     return paths
 
 

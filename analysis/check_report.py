@@ -2,20 +2,38 @@
 
 Rebuilds the report from RECORDS (a raw or compact sweep directory) into a temporary directory
 with ``python -m analysis``, using the options recorded in the committed report's
-``analysis_run.json`` (if any), and compares:
+``analysis_run.json`` (if any), or, with ``--writer``, with the given commands (any
+``python -m MODULE ...`` that writes into ``--out DIR``), and compares:
 
-* every text file (``.csv``, ``.md``, ``.tex``, ``.txt``, ``.json``) byte for byte, except
-  :data:`NOT_COMPARED` (the provenance of the analysis run: command, time, machine, versions);
-  for a differing file it reports the first differing lines;
+* every text file (``.csv``, ``.md``, ``.tex``, ``.txt``, ``.json``) line by line, except
+  :data:`NOT_COMPARED` (the provenance of the analysis run: command, time, machine, versions):
+  the text between numbers exactly, every number within the relative tolerance
+  :data:`REL_TOL` (or the absolute :data:`ABS_TOL`); for a differing file it reports the first
+  differing lines;
 * every figure (``.png``, ``.pdf``) only for existing and being non-empty in both (matplotlib's
   output may vary between versions and machines, so figures are regenerated but not compared);
 * the file lists: a file the rebuild writes but the committed report lacks, or the reverse.
 
+Why a tolerance: numpy (and OpenBLAS) choose their kernels by the CPU's features, so another
+x86-64 CPU can round the last bit of a float differently. The writers print floats at 12
+significant digits (``records.FLOAT_DIGITS``), which such a difference reaches only when a value
+lies within a few ulps of a rounding boundary; the tolerance (1e-9, a thousand times the 12th
+digit and ten million times the differences seen between CPUs) accepts that case and still
+catches any change of a result (docs/records.md, "Committed reports").
+
+The check writes nothing into REPORT_DIR. With ``--update`` a report that differs is replaced
+by its rebuild (differing and new files written, figures and the run's provenance rewritten,
+files the rebuild no longer writes removed); a report that checks is left untouched.
+
 Usage::
 
-    python -m analysis.check_report RECORDS REPORT_DIR [--max-lines N]
+    python -m analysis.check_report RECORDS REPORT_DIR [--update] [--max-lines N]
+    python -m analysis.check_report REPORT_DIR --writer "MODULE ARG..." [--writer ...] [--update]
 
-Exit status: 0 the report is reproduced; 1 a difference; 2 unusable input.
+A writer's command gets ``--out TMP`` appended, unless it names ``{out}`` itself (then
+``{out}`` stands for the temporary directory, for a writer whose ``--out`` is a file).
+
+Exit status: 0 the report is reproduced (or updated); 1 a difference; 2 unusable input.
 """
 
 from __future__ import annotations
@@ -25,9 +43,14 @@ import contextlib
 import io
 import itertools
 import json
+import math
+import re
+import shlex
+import shutil
+import subprocess
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,6 +63,14 @@ NOT_COMPARED = frozenset({RUN_FILE, MACHINE_FILE})
 """Outputs that record the analysis run itself, not the records: never compared."""
 MAX_LINES = 5
 """Differing lines reported per file by default."""
+REL_TOL = 1e-9
+"""Relative tolerance of a number in a compared text file (module docstring says why)."""
+ABS_TOL = 1e-12
+"""Absolute tolerance: a quantity that is 0 on one CPU may be 1e-17 on another."""
+NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+"""A decimal number as the writers print it."""
+OUT = "{out}"
+"""Stands for the temporary output directory in a ``--writer`` command."""
 
 EXIT_OK = 0
 EXIT_DIFFERENT = 1
@@ -91,6 +122,10 @@ class ReportCheck:
     differences: tuple[FileDifference, ...] = field(default=())
     analysis_status: int = 0
     """Exit status of the rebuilding ``python -m analysis`` (1: audit disagreement)."""
+    tolerated: tuple[str, ...] = ()
+    """Compared text files that equal the rebuild only within :data:`REL_TOL`."""
+    updated: tuple[str, ...] = ()
+    """Files of the report written or removed by ``--update``."""
 
     @property
     def ok(self) -> bool:
@@ -98,10 +133,34 @@ class ReportCheck:
         return not self.differences
 
 
+def same_numbers(committed: str, rebuilt: str) -> bool:
+    """Whether two lines are the same text with the same numbers, within the tolerances.
+
+    Parameters
+    ----------
+    committed, rebuilt
+        The two lines.
+
+    Returns
+    -------
+    bool
+        True if the text between the numbers is identical and every pair of numbers is within
+        :data:`REL_TOL` (relative) or :data:`ABS_TOL` (absolute) of each other.
+    """
+    if committed == rebuilt:
+        return True
+    if NUMBER.split(committed) != NUMBER.split(rebuilt):
+        return False
+    return all(
+        a == b or math.isclose(float(a), float(b), rel_tol=REL_TOL, abs_tol=ABS_TOL)
+        for a, b in zip(NUMBER.findall(committed), NUMBER.findall(rebuilt), strict=True)
+    )
+
+
 def compare_text(
     name: str, committed: str, rebuilt: str, max_lines: int = MAX_LINES
 ) -> FileDifference | None:
-    """Compare two versions of a text file line by line.
+    """Compare two versions of a text file line by line, numbers within the tolerances.
 
     Parameters
     ----------
@@ -115,7 +174,8 @@ def compare_text(
     Returns
     -------
     FileDifference or None
-        None if the contents are identical.
+        None if the contents are identical, or equal within the tolerances
+        (:func:`same_numbers`).
     """
     if committed == rebuilt:
         return None
@@ -123,10 +183,16 @@ def compare_text(
     differing = [
         LineDifference(number, x, y)
         for number, (x, y) in enumerate(itertools.zip_longest(a, b), start=1)
-        if x != y
+        if x is None or y is None or not same_numbers(x, y)
     ]
-    if not differing:  # same lines, different line endings or final newline
-        return FileDifference(name, "differs in line endings or the final newline")
+    if not differing:  # the same lines, numbers within the tolerances
+
+        def endings(text: str) -> tuple[bool, bool]:
+            return text.endswith("\n"), "\r" in text
+
+        if endings(committed) != endings(rebuilt):
+            return FileDifference(name, "differs in line endings or the final newline")
+        return None
     reason = f"{len(differing)} differing line(s)"
     if len(a) != len(b):
         reason += f" ({len(a)} lines committed, {len(b)} rebuilt)"
@@ -139,7 +205,7 @@ def _files(root: Path) -> dict[str, Path]:
 
 def compare_reports(
     committed: Path, rebuilt: Path, max_lines: int = MAX_LINES
-) -> tuple[list[FileDifference], list[str], list[str]]:
+) -> tuple[list[FileDifference], list[str], list[str], list[str]]:
     """Compare a committed report directory with a rebuilt one (module docstring).
 
     Parameters
@@ -152,12 +218,14 @@ def compare_reports(
     Returns
     -------
     tuple
-        (differences, text files compared, figures checked).
+        (differences, text files compared, figures checked, text files that equal their
+        rebuild only within the tolerances).
     """
     old, new = _files(committed), _files(rebuilt)
     differences: list[FileDifference] = []
     compared: list[str] = []
     figures: list[str] = []
+    tolerated: list[str] = []
     for name in sorted(set(old) | set(new)):
         if Path(name).name in NOT_COMPARED:
             continue
@@ -177,15 +245,55 @@ def compare_reports(
         if suffix not in TEXT_SUFFIXES:
             continue
         compared.append(name)
-        diff = compare_text(
-            name,
-            old[name].read_text(encoding="utf-8", errors="replace"),
-            new[name].read_text(encoding="utf-8", errors="replace"),
-            max_lines,
-        )
+        a = old[name].read_text(encoding="utf-8", errors="replace")
+        b = new[name].read_text(encoding="utf-8", errors="replace")
+        diff = compare_text(name, a, b, max_lines)
         if diff is not None:
             differences.append(diff)
-    return differences, compared, figures
+        elif a != b:
+            tolerated.append(name)
+    return differences, compared, figures, tolerated
+
+
+def update_report(
+    committed: Path, rebuilt: Path, differences: Sequence[FileDifference]
+) -> list[str]:
+    """Replace a committed report that differs from its rebuild by the rebuild (I/O).
+
+    Writes the differing and the new files, every figure and the run's provenance
+    (:data:`NOT_COMPARED`), and removes the files the rebuild no longer writes; text files that
+    equal their rebuild (within the tolerances) are left as they are, so that an update after
+    a real change does not also rewrite the last digits of every other file.
+
+    Parameters
+    ----------
+    committed, rebuilt
+        The report directory and its rebuild.
+    differences
+        What :func:`compare_reports` found; nothing is written when it is empty.
+
+    Returns
+    -------
+    list of str
+        The files written or removed (relative to ``committed``).
+    """
+    if not differences:
+        return []
+    old, new = _files(committed), _files(rebuilt)
+    differing = {d.name for d in differences}
+    changed: list[str] = []
+    for name, path in new.items():
+        suffix = Path(name).suffix.lower()
+        if name in differing or suffix in FIGURE_SUFFIXES or Path(name).name in NOT_COMPARED:
+            target = committed / name
+            target.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copyfile(path, target)
+            changed.append(name)
+    for name, path in old.items():
+        if name not in new and name in differing:
+            path.unlink()
+            changed.append(name)
+    return sorted(changed)
 
 
 def recorded_arguments(report: Path) -> tuple[str, ...]:
@@ -215,7 +323,67 @@ def recorded_arguments(report: Path) -> tuple[str, ...]:
     return tuple(arguments)
 
 
-def check_report(records: Path, report: Path, max_lines: int = MAX_LINES) -> ReportCheck:
+def writer_command(writer: str, out: Path) -> list[str]:
+    """The command line of a ``--writer`` (module docstring) that writes into ``out``.
+
+    Parameters
+    ----------
+    writer
+        ``"MODULE ARG..."``, optionally with ``{out}`` in its arguments.
+    out
+        The temporary output directory.
+
+    Returns
+    -------
+    list of str
+        ``python -m MODULE ARG... [--out out]`` with this interpreter.
+
+    Raises
+    ------
+    ValueError
+        If ``writer`` names no module.
+    """
+    words = shlex.split(writer)
+    if not words:
+        raise ValueError("--writer: empty command")
+    if any(OUT in w for w in words):
+        words = [w.replace(OUT, str(out)) for w in words]
+    else:
+        words += ["--out", str(out)]
+    return [sys.executable, "-m", *words]
+
+
+def _rebuild(
+    records: Path,
+    report: Path,
+    build: Callable[[Path], int],
+    arguments: tuple[str, ...],
+    max_lines: int,
+    update: bool,
+) -> ReportCheck:
+    if not report.is_dir():
+        raise FileNotFoundError(f"{report} is not a directory")
+    with tempfile.TemporaryDirectory(prefix="check_report_") as tmp:
+        out = Path(tmp) / "report"
+        status = build(out)
+        differences, compared, figures, tolerated = compare_reports(report, out, max_lines)
+        updated = update_report(report, out, differences) if update else []
+    return ReportCheck(
+        records=records,
+        report=report,
+        arguments=arguments,
+        compared=tuple(compared),
+        figures=tuple(figures),
+        differences=tuple(differences),
+        analysis_status=status,
+        tolerated=tuple(tolerated),
+        updated=tuple(updated),
+    )
+
+
+def check_report(
+    records: Path, report: Path, max_lines: int = MAX_LINES, update: bool = False
+) -> ReportCheck:
     """Rebuild the report of ``records`` in a temporary directory and compare it with ``report``.
 
     Parameters
@@ -226,6 +394,8 @@ def check_report(records: Path, report: Path, max_lines: int = MAX_LINES) -> Rep
         The committed report directory.
     max_lines
         Differing lines kept per file.
+    update
+        Replace a differing report by its rebuild (:func:`update_report`).
 
     Returns
     -------
@@ -240,27 +410,68 @@ def check_report(records: Path, report: Path, max_lines: int = MAX_LINES) -> Rep
     RuntimeError
         If the analysis refuses the records (exit status 2); its messages are included.
     """
-    for path in (records, report):
-        if not path.is_dir():
-            raise FileNotFoundError(f"{path} is not a directory")
-    arguments = recorded_arguments(report)
-    with tempfile.TemporaryDirectory(prefix="check_report_") as tmp:
-        out = Path(tmp) / "report"
+    if not records.is_dir():
+        raise FileNotFoundError(f"{records} is not a directory")
+    arguments = recorded_arguments(report) if report.is_dir() else ()
+
+    def build(out: Path) -> int:
         messages = io.StringIO()
         with contextlib.redirect_stdout(messages), contextlib.redirect_stderr(messages):
             status = analysis_main([str(records), "--out", str(out), *arguments])
         if status == 2:
             raise RuntimeError(f"the analysis refused {records}:\n{messages.getvalue()}")
-        differences, compared, figures = compare_reports(report, out, max_lines)
-    return ReportCheck(
-        records=records,
-        report=report,
-        arguments=arguments,
-        compared=tuple(compared),
-        figures=tuple(figures),
-        differences=tuple(differences),
-        analysis_status=status,
-    )
+        return status
+
+    return _rebuild(records, report, build, arguments, max_lines, update)
+
+
+def check_written(
+    report: Path, writers: Sequence[str], max_lines: int = MAX_LINES, update: bool = False
+) -> ReportCheck:
+    """Rebuild a committed output folder with its writers' commands and compare (module
+    docstring, ``--writer``).
+
+    Parameters
+    ----------
+    report
+        The committed folder.
+    writers
+        ``"MODULE ARG..."`` commands, run in turn (in a subprocess, from the current directory)
+        into one temporary folder.
+    max_lines
+        Differing lines kept per file.
+    update
+        Replace a differing folder by its rebuild (:func:`update_report`).
+
+    Returns
+    -------
+    ReportCheck
+        As :func:`check_report`; ``records`` is ``report`` and ``arguments`` the writers.
+
+    Raises
+    ------
+    FileNotFoundError
+        If ``report`` is not a directory.
+    RuntimeError
+        If a writer exits with a non-zero status; its output is included.
+    ValueError
+        If a writer names no module.
+    """
+    for writer in writers:  # a writer that names no module fails before any writer runs
+        writer_command(writer, report)
+
+    def build(out: Path) -> int:
+        for writer in writers:
+            command = writer_command(writer, out)
+            done = subprocess.run(command, capture_output=True, text=True, check=False)
+            if done.returncode != 0:
+                raise RuntimeError(
+                    f"'python -m {writer}' exited with {done.returncode}:\n"
+                    f"{done.stdout[-2000:]}{done.stderr[-2000:]}"
+                )
+        return 0
+
+    return _rebuild(report, report, build, tuple(writers), max_lines, update)
 
 
 def _count(text: str) -> int:
@@ -278,8 +489,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m analysis.check_report", description=__doc__.split("\n\n")[0]
     )
-    parser.add_argument("records", type=Path, help="sweep directory, raw or compact")
-    parser.add_argument("report", type=Path, help="the committed report directory")
+    parser.add_argument(
+        "paths",
+        type=Path,
+        nargs="+",
+        metavar="RECORDS REPORT_DIR",
+        help="the sweep directory (raw or compact) and its committed report; with --writer "
+        "only the committed folder",
+    )
+    parser.add_argument(
+        "--writer",
+        action="append",
+        default=[],
+        metavar="'MODULE ARG...'",
+        help="rebuild with 'python -m MODULE ARG... --out TMP' instead of python -m analysis "
+        "(repeatable; {out} in ARG stands for TMP)",
+    )
+    parser.add_argument(
+        "--update",
+        action="store_true",
+        help="replace a report that differs by its rebuild (a report that checks is untouched)",
+    )
     parser.add_argument(
         "--max-lines",
         type=_count,
@@ -287,22 +517,46 @@ def main(argv: Sequence[str] | None = None) -> int:
         help=f"differing lines shown per file (default {MAX_LINES})",
     )
     args = parser.parse_args(argv)
+    wanted = 1 if args.writer else 2
+    if len(args.paths) != wanted:
+        parser.error(
+            "expected REPORT_DIR with --writer" if args.writer else "expected RECORDS REPORT_DIR"
+        )
     try:
-        result = check_report(args.records, args.report, args.max_lines)
+        if args.writer:
+            result = check_written(args.paths[0], args.writer, args.max_lines, args.update)
+            source = " and ".join(f"'python -m {w}'" for w in args.writer)
+        else:
+            records, report = args.paths
+            result = check_report(records, report, args.max_lines, args.update)
+            source = str(result.records)
     except (FileNotFoundError, RuntimeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    tolerated = (
+        f" ({len(result.tolerated)} of them equal within the relative tolerance {REL_TOL:g}: "
+        f"{', '.join(result.tolerated)})"
+        if result.tolerated
+        else ""
+    )
     if result.ok:
         print(
-            f"{result.report} is reproduced from {result.records}: {len(result.compared)} text "
-            f"files identical, {len(result.figures)} figures regenerated (not compared byte-wise)"
+            f"{result.report} is reproduced from {source}: {len(result.compared)} text "
+            f"files identical{tolerated}, {len(result.figures)} figures regenerated (not "
+            "compared byte-wise); nothing written"
         )
         return EXIT_OK
     for difference in result.differences:
         print(difference.describe(), file=sys.stderr)
+    if result.updated:
+        print(
+            f"{result.report} updated from {source}: {len(result.differences)} file(s) differed; "
+            f"wrote or removed {', '.join(result.updated)}"
+        )
+        return EXIT_OK
     print(
         f"error: {len(result.differences)} file(s) of {result.report} differ from the rebuild "
-        f"from {result.records}",
+        f"from {source}; nothing was written (--update, or make report UPDATE=1, replaces them)",
         file=sys.stderr,
     )
     return EXIT_DIFFERENT

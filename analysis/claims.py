@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from analysis.collect import write_csv
 from analysis.stats import DIRECTION_HIGHER, DIRECTION_LOWER, DIRECTION_NONE
 from analysis.tables import planner_label
 
@@ -378,6 +379,4 @@ def write_claims(checks: Sequence[ClaimCheck], note: str, path: Path) -> Path:
     Path
         ``path``.
     """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    claims_frame(checks, note).to_csv(path, index=False)
-    return path
+    return write_csv(claims_frame(checks, note), path)

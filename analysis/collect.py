@@ -30,8 +30,10 @@ from analysis.records import (
 )
 from records import (
     BOOKKEEPING_KEYS,
+    FLOAT_FORMAT,
     PairingProblem,
     TrialKey,
+    format_float,
     iterations_mean,
     pairing_problems,
     trial_dir,
@@ -478,7 +480,48 @@ def mean_and_se(values: np.ndarray) -> tuple[float, float, int]:
     return (float(np.mean(finite)), se, n)
 
 
-def write_trials_csv(frame: pd.DataFrame, path: Path) -> Path:
+def write_csv(frame: pd.DataFrame, path: Path, exact: bool = False) -> Path:
+    """Write a table as every committed CSV is written: floats at 12 significant digits.
+
+    The one CSV writer of the analysis (``records.FLOAT_DIGITS``; records/text.py says why).
+
+    Parameters
+    ----------
+    frame
+        The table (its index is not written).
+    path
+        Target file; its folder is created.
+    exact
+        Write every float with all its digits instead (the shortest text that reads back as
+        the same double): for a table that is the input of a later analysis, such as the
+        ablation's summaries, whose statistics (the ties of a signed-rank test) must see the
+        values the records hold. Such a table is written once by its run, never rebuilt by
+        ``make report``, so the CPU it is read on does not change it.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path.parent.mkdir(parents=True, exist_ok=True)
+    # float_format reaches float columns only; a float inside a mixed (object) column is
+    # formatted here the same way.
+    if exact:
+        frame.to_csv(path, index=False)
+        return path
+    mixed = frame.select_dtypes(include="object").columns
+    if len(mixed):
+        frame = frame.assign(
+            **{
+                str(c): frame[c].map(lambda v: format_float(v) if isinstance(v, float) else v)
+                for c in mixed
+            }
+        )
+    frame.to_csv(path, index=False, float_format=FLOAT_FORMAT)
+    return path
+
+
+def write_trials_csv(frame: pd.DataFrame, path: Path, exact: bool = False) -> Path:
     """Write the trial table.
 
     Parameters
@@ -487,15 +530,15 @@ def write_trials_csv(frame: pd.DataFrame, path: Path) -> Path:
         Output of :func:`trials_frame`.
     path
         Target file.
+    exact
+        Every digit of every float (:func:`write_csv`).
 
     Returns
     -------
     Path
         ``path``.
     """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    frame.to_csv(path, index=False)
-    return path
+    return write_csv(frame, path, exact)
 
 
 class InputError(Exception):

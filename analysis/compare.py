@@ -27,7 +27,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.collect import KEY_COLUMNS, InputError, gather, ok_trials, trials_frame
+from analysis.collect import (
+    KEY_COLUMNS,
+    InputError,
+    gather,
+    ok_trials,
+    trials_frame,
+    write_csv,
+)
 from analysis.stats import signed_rank_test
 from analysis.tables import human_label, order_envs, order_humans, order_planners, planner_label
 
@@ -191,7 +198,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print("\n".join(text))
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
-        table.to_csv(args.out / "compare.csv", index=False, float_format="%.10g")
+        write_csv(table, args.out / "compare.csv")
         (args.out / "compare.md").write_text("\n".join(text))
     return 0
 

@@ -29,7 +29,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.audit import CollisionEvent, audit_records
-from analysis.collect import InputError, gather
+from analysis.collect import InputError, gather, write_csv
 from analysis.records import LoadedRecord, NearContacts, load_contacts
 from analysis.tables import order_planners, planner_label
 
@@ -146,7 +146,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "IMPACTS.md").write_text(text)
-        rows.to_csv(args.out / "impacts.csv", index=False, float_format="%.10g")
+        write_csv(rows, args.out / "impacts.csv")
     return 0
 
 

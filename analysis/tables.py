@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.collect import mean_and_se
+from analysis.collect import mean_and_se, write_csv
 
 PAPER_ENVS = ("env1", "env2", "env3", "env4", "env5")
 HUMAN_LABELS: Mapping[str, str] = {
@@ -404,5 +404,5 @@ def write_table2(
     }
     paths["md"].write_text(table2_markdown(table, layout, note), encoding="utf-8")
     paths["tex"].write_text(table2_latex(table, layout, note), encoding="utf-8")
-    table2_csv_frame(table).to_csv(paths["csv"], index=False)
+    write_csv(table2_csv_frame(table), paths["csv"])
     return paths

@@ -29,7 +29,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pandas as pd
 
-from analysis.collect import KEY_COLUMNS, InputError
+from analysis.collect import KEY_COLUMNS, InputError, write_csv
 from analysis.compare import POOLED, compare_runs, load_run
 from analysis.figures import planner_colour, save_figure
 from analysis.tables import TABLE_METRICS, human_label, planner_label
@@ -288,7 +288,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     table = compare_runs(standard, variants, tuple(METRICS))
     args.out.mkdir(parents=True, exist_ok=True)
-    table.to_csv(args.out / "variants.csv", index=False, float_format="%.10g")
+    write_csv(table, args.out / "variants.csv")
     text = variants_markdown(table, standard, variants, pairs, (str(args.base), str(args.variants)))
     (args.out / "VARIANTS.md").write_text(text)
     save_figure(fig_variants(standard, variants, pairs), args.out, "fig_variants")

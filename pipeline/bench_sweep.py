@@ -16,8 +16,9 @@ fresh results folder, and prints per run:
 and at the end the speed-up of the largest worker count over one worker, and how many trials
 agree with a committed run's ``trials.csv`` (``results/paper/report/trials.csv`` by default) in
 every column that is not a timing or a provenance: a check that the speed-ups changed no
-result. It measures; it asserts nothing. The sweep's progress lines are passed through as they
-come.
+result (floats exactly against a results folder of records, at the 12 significant digits a
+``trials.csv`` holds against one: records/text.py). It measures; it asserts nothing. The
+sweep's progress lines are passed through as they come.
 """
 
 from __future__ import annotations
@@ -219,13 +220,19 @@ def _result_row(record: records.TrialRecord) -> dict[str, Any]:
 
 
 def _same(ours: Any, theirs: str) -> bool:
-    """A record's value against trials.csv's text: numbers exactly, the rest as text."""
+    """A record's value against trials.csv's text: numbers exactly, the rest as text.
+
+    A float matches exactly or as trials.csv writes it (``records.format_float``, 12 significant
+    digits: records/text.py): a committed table holds no more digits than that.
+    """
     if isinstance(ours, bool) or not isinstance(ours, int | float):
         return str(ours) == theirs
     try:
         if isinstance(ours, int):  # seeds need all 64 bits; counts may be written as 14.0
             return ours == (int(theirs) if theirs.lstrip("-").isdigit() else float(theirs))
-        return ours == float(theirs) or (math.isnan(ours) and theirs in ("", "nan"))
+        if math.isnan(ours):
+            return theirs in ("", "nan")
+        return ours == float(theirs) or records.format_float(ours) == theirs
     except ValueError:
         return False
 

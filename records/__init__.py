@@ -9,7 +9,8 @@ A leaf package (numpy and the standard library only): ``pipeline`` writes trials
 * :mod:`records.layout` - file names, safe names, the one function from a trial key to its
   folder;
 * :mod:`records.files` - atomic writes, reading records, trajectories and manifests;
-* :mod:`records.checks` - the summary's definition, consistency, config hash, pairing.
+* :mod:`records.checks` - the summary's definition, consistency, config hash, pairing;
+* :mod:`records.text` - how a float is written into a committed text table.
 """
 
 from records.checks import (
@@ -78,10 +79,13 @@ from records.schema import (
     TrialKey,
     TrialRecord,
 )
+from records.text import FLOAT_DIGITS, FLOAT_FORMAT, format_float
 
 __all__ = [
     "ABSENT",
     "BOOKKEEPING_KEYS",
+    "FLOAT_DIGITS",
+    "FLOAT_FORMAT",
     "LOCK_FILE",
     "MANIFEST_FILE",
     "NAME_RULE",
@@ -119,6 +123,7 @@ __all__ = [
     "config_differences",
     "config_hash",
     "describe_differences",
+    "format_float",
     "inside",
     "iterations_mean",
     "json_text",

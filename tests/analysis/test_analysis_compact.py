@@ -20,7 +20,7 @@ import pytest
 
 from analysis import audit, compact
 from analysis.__main__ import main as analysis_main
-from analysis.check_report import check_report
+from analysis.check_report import REL_TOL, check_report, compare_text, writer_command
 from analysis.check_report import main as check_main
 from analysis.collect import InputError, gather, trials_frame
 from analysis.records import CONTACT_MARGIN, RecordError
@@ -222,6 +222,53 @@ def test_check_report_names_missing_and_extra_files(
     assert reasons["claims.csv"] == "written by the rebuild, not committed"
     assert reasons["stale.md"] == "committed, but the rebuild does not write it"
     assert reasons["fig6_itr.png"] == "the committed figure is empty"
+
+
+def test_numbers_compare_within_the_tolerance_and_text_exactly() -> None:
+    committed = "env1,ca,0.04849081507161112,14,1e-17,nan"
+    assert compare_text("a.csv", committed, "env1,ca,0.04849081507161122,14,0,nan") is None
+    assert compare_text("a.csv", committed, "env1,ca,0.0484908150716,14,1e-17,nan") is None
+    for changed in (
+        "env1,ca,0.04849085,14,1e-17,nan",  # a result, not a rounding
+        "env1,ca,0.04849081507161112,15,1e-17,nan",
+        "env2,ca,0.04849081507161112,14,1e-17,nan",
+        "env1,casi_06,0.04849081507161112,14,1e-17,nan",
+        "env1,ca,0.04849081507161112,14,1e-17,",
+    ):
+        difference = compare_text("a.csv", committed, changed)
+        assert difference is not None and difference.lines[0].rebuilt == changed, changed
+    assert REL_TOL <= 1e-9
+
+
+def test_check_writes_nothing_and_update_replaces_only_what_differs(
+    compacted: Path, analysed_compact: Path, tmp_path: Path
+) -> None:
+    report = tmp_path / "report"
+    shutil.copytree(analysed_compact, report)
+    table, trials = report / "table2.csv", report / "trials.csv"
+    original = table.read_text()
+    table.write_text(original.replace(",", ";", 1))
+    before = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in report.iterdir()}
+    assert check_main([str(compacted), str(report)]) == 1
+    after = {p.name: (p.read_bytes(), p.stat().st_mtime_ns) for p in report.iterdir()}
+    assert after == before  # the check wrote nothing
+    trials_mtime = trials.stat().st_mtime_ns
+    result = check_report(compacted, report, update=True)
+    assert [d.name for d in result.differences] == ["table2.csv"]
+    assert "table2.csv" in result.updated and "trials.csv" not in result.updated
+    assert table.read_text() == original
+    assert trials.stat().st_mtime_ns == trials_mtime
+    again = check_report(compacted, report, update=True)
+    assert again.ok and again.updated == ()
+
+
+def test_a_writer_command_is_checked_like_a_report(tmp_path: Path) -> None:
+    writer = "analysis.ablation --help"
+    assert writer_command(writer, tmp_path)[-2:] == ["--out", str(tmp_path)]
+    assert writer_command("m --out {out}/f.png", tmp_path)[-1] == f"{tmp_path}/f.png"
+    with pytest.raises(ValueError, match="empty"):
+        writer_command("  ", tmp_path)
+    assert check_main([str(tmp_path), "--writer", ""]) == 2
 
 
 @pytest.mark.skipif(

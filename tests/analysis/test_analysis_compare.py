@@ -10,6 +10,7 @@ import pytest
 from scipy import stats
 
 from analysis import ablation, compare
+from analysis.collect import write_trials_csv
 from tests.analysis import synthetic
 
 
@@ -109,3 +110,33 @@ def test_ablation_report_attributes_a_planted_effect(tmp_path: Path) -> None:
     report = ablation.write_report(tmp_path / "report", tables, sources, ["env1", "env2"])
     text = report.read_text()
     assert "switch_a" in text and (tmp_path / "report" / "fig_ablation.png").is_file()
+
+
+def test_ablation_report_is_built_from_its_own_summaries_alone(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The baselines are the ablation's own summaries: no other run is read (issue 17)."""
+    summaries = tmp_path / "ablation" / "summaries"
+    summaries.mkdir(parents=True)
+    profiles = {
+        ablation.CORRECTED: _trials({}),
+        ablation.ORIGINAL: _trials({"ca": -3.0}),
+        "switch_b": _trials({}),
+    }
+    for name, frame in profiles.items():
+        write_trials_csv(frame, summaries / f"{name}.csv", exact=True)
+    out = tmp_path / "out"
+    arguments = ["report", str(tmp_path / "ablation"), "--out", str(out), "--trials", "48"]
+    assert ablation.main(arguments) == 0
+    text = (out / "REPORT.md").read_text()
+    assert f"`{summaries / 'corrected.csv'}`" in text and f"`{summaries / 'original.csv'}`" in text
+    attribution = pd.read_csv(out / "attribution.csv")
+    unchanged = attribution[
+        (attribution["profile"] == "switch_b") & (attribution["metric"] == "plan_time_mean")
+    ]
+    assert (unchanged["difference"] == 0).all() and (unchanged["p_value"] == 1).all()
+    assert not (tmp_path / "ablation" / "report").exists()  # --out, not DIR/report
+    (summaries / "original.csv").unlink()
+    assert ablation.main(arguments) == 2
+    err = capsys.readouterr().err
+    assert "original.csv: no original baseline" in err and "ablation baseline" in err

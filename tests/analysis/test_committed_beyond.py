@@ -2,7 +2,8 @@
 
 Like ``results/paper`` (tests/analysis/test_analysis_compact.py): each report is rebuilt from
 the committed compact records and compared file by file (``analysis.check_report``), and the
-pairing of the noise-aware planners with the paper's is rebuilt and compared byte for byte.
+pairing of the noise-aware planners with the paper's and the stress run's impacts are rebuilt
+and compared the same way (text exactly, numbers within ``REL_TOL``).
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from analysis.check_report import check_report
+from analysis.check_report import check_report, compare_text
 from analysis.impacts import main as impacts_main
 from analysis.variants import main as variants_main
 
@@ -51,7 +52,8 @@ def test_committed_pairing_of_the_noise_aware_planners_is_reproduced(tmp_path: P
         os.chdir(here)
     committed = RESULTS / "noise_aware" / "paired"
     for name in ("VARIANTS.md", "variants.csv"):
-        assert (out / name).read_bytes() == (committed / name).read_bytes(), name
+        difference = compare_text(name, (committed / name).read_text(), (out / name).read_text())
+        assert difference is None, difference.describe()
 
 
 def test_the_stress_test_does_test_safe_impact() -> None:
@@ -73,4 +75,5 @@ def test_committed_impacts_of_the_stress_run_are_reproduced(tmp_path: Path) -> N
         os.chdir(here)
     for name in ("IMPACTS.md", "impacts.csv"):
         committed = RESULTS / "stress" / "impacts" / name
-        assert (tmp_path / name).read_bytes() == committed.read_bytes(), name
+        difference = compare_text(name, committed.read_text(), (tmp_path / name).read_text())
+        assert difference is None, difference.describe()

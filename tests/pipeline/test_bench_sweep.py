@@ -45,7 +45,7 @@ def test_the_committed_trials_equal_themselves() -> None:
 def test_a_changed_value_is_named() -> None:
     rows = _rows(6)
     rows[2]["n_itr"] += 1
-    rows[3]["min_distance"] = math.nextafter(rows[3]["min_distance"], math.inf)  # the last bit
+    rows[3]["min_distance"] *= 1 + 1e-10  # the 12th digit, the last that trials.csv holds
     rows[4]["seed"] += 1  # 64-bit seeds are compared exactly, not as floats
     rows[5]["iterations_mean"] += 0.5  # the solves' IPOPT iterations (analysis.collect)
     lines = compare(rows, COMMITTED_TRIALS)
@@ -62,4 +62,8 @@ def test_a_results_folder_is_a_reference_too(settings_for: Callable[..., TrialSe
     lines = compare(rows, settings.results_dir)
     assert lines == [lines[0]] and " 1 of 1 trials identical" in lines[0]
     rows[0]["feasible_share"] = 0.5 if rows[0]["feasible_share"] != 0.5 else 0.25
+    assert " 0 of 1 trials identical" in compare(rows, settings.results_dir)[0]
+    # Against records, floats are compared to the last bit.
+    rows = [_result_row(records.read_record(path))]
+    rows[0]["min_distance"] = math.nextafter(rows[0]["min_distance"], math.inf)
     assert " 0 of 1 trials identical" in compare(rows, settings.results_dir)[0]
