@@ -15,9 +15,12 @@ potential Omega (S5) of the step. The paths are drawn at the 0.01-s sub-steps wh
 ``trajectory.npz`` is there, else through the positions at the start of each step (a compact
 record keeps only the sub-steps near a contact). The last frame is the end of the trial.
 
-Writes ``FILE.gif`` (default ``<env>_<human>_<planner>_<kk>.gif`` in the current directory) and
-``FILE.png``, the overview: the whole trial in one picture. Exit status 0 written; 2 unusable
-input (no record there, an unknown ``--trial``, a failed trial).
+Writes ``FILE.gif`` and ``FILE.png``, the overview: the whole trial in one picture. Without
+``--out`` both go beside the record (:func:`default_out`): into the trial directory of a raw
+record, or into ``RECORDS_DIR/animations/`` for a compact one (ignored by git, so that looking
+at a committed record leaves the working tree clean); never into the current directory.
+Exit status 0 written; 2 unusable input (no record there, an unknown ``--trial``, a failed
+trial).
 """
 
 from __future__ import annotations
@@ -389,6 +392,34 @@ def load_trial(
     return record, trajectory
 
 
+ANIMATIONS = "animations"
+"""Folder of a compact sweep directory that receives its animations (``.gitignore``)."""
+
+
+def default_out(directory: Path, record: LoadedRecord) -> Path:
+    """Where a trial's GIF goes without ``--out``: beside its record.
+
+    Parameters
+    ----------
+    directory
+        The directory given on the command line (a trial or a sweep directory).
+    record
+        The trial's record.
+
+    Returns
+    -------
+    Path
+        ``<trial dir>/<env>_<human>_<planner>_<kk>.gif`` for a raw record (one folder per
+        trial); ``directory/animations/<same name>`` for a compact one (its records share a
+        file per cell, so the sweep directory's own folder holds the animations).
+    """
+    k = record.key
+    name = f"{k.env}_{k.human}_{k.planner}_{k.trial:02d}.gif"
+    if record.stored_in is None:  # a raw record.json in a folder of its own
+        return record.path.parent / name
+    return directory / ANIMATIONS / name
+
+
 def parse_trial(text: str) -> tuple[str, str, str, int]:
     """``ENV,HUMAN,PLANNER,TRIAL`` -> a key."""
     parts = text.split(",")
@@ -412,15 +443,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         metavar="ENV,HUMAN,PLANNER,TRIAL",
         help="the trial of a sweep directory",
     )
-    parser.add_argument("--out", type=Path, default=None, help="the GIF to write (and FILE.png)")
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=None,
+        help="the GIF to write (and FILE.png); default: beside the record (module docstring)",
+    )
     args = parser.parse_args(argv)
     try:
         record, trajectory = load_trial(args.directory, args.trial)
     except InputError as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_INPUT
-    k = record.key
-    out: Path = args.out or Path(f"{k.env}_{k.human}_{k.planner}_{k.trial:02d}.gif")
+    out: Path = args.out or default_out(args.directory, record)
+    out.parent.mkdir(parents=True, exist_ok=True)
     gif = out.with_suffix(".gif")
     png = out.with_suffix(".png")
     n_frames = write_gif(record, trajectory, gif)

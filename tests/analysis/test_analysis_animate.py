@@ -88,3 +88,24 @@ def test_bad_input_is_one_line_and_exit_2(
     assert "env9/indep/ca/trial_00" in err[1]
     with pytest.raises(SystemExit):
         animate.main([str(sweep.root), "--trial", "env1,indep,ca"])
+
+
+def test_without_out_the_gif_goes_beside_the_record_never_into_the_cwd(
+    sweep: synthetic.Sweep, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    cwd = tmp_path / "cwd"
+    cwd.mkdir()
+    monkeypatch.chdir(cwd)
+    directory = synthetic.trial_dir(sweep.root, KEY)
+    assert animate.main([str(directory)]) == animate.EXIT_OK
+    name = "env1_indep_ca_01"
+    assert (directory / f"{name}.gif").is_file() and (directory / f"{name}.png").is_file()
+    compact = tmp_path / "compact"
+    compact_directory(sweep.root, compact)
+    trial = ",".join(str(part) for part in KEY)
+    assert animate.main([str(compact), "--trial", trial]) == animate.EXIT_OK
+    assert sorted(p.name for p in (compact / animate.ANIMATIONS).iterdir()) == [
+        f"{name}.gif",
+        f"{name}.png",
+    ]
+    assert list(cwd.iterdir()) == []
