@@ -95,7 +95,7 @@ report: $(STAMP) ## Check every committed report against its rebuild from the co
 	  $(CHECK) $(RESULTS)/paper_original/records $(RESULTS)/paper_original/report; \
 	fi
 	@if [ -d $(RESULTS)/ablation/summaries ]; then \
-	  $(MAKE) --no-print-directory report-ablation; \
+	  $(ABLATION_CHECK); \
 	fi
 
 # The paths figure of the ablation report: its trials under corrected, two switches and original.
@@ -104,10 +104,12 @@ ABLATION_PATHS := analysis.ablation paths --cell env2,away_robot,ca --trial 0 --
   --run solid_obstacles=$(RESULTS)/ablation/records/solid_obstacles --run original=$(RESULTS)/paper_original/records \
   --out {out}/fig_away_paths.png
 
+ABLATION_CHECK = $(CHECK) $(RESULTS)/ablation/report --writer "analysis.ablation report $(RESULTS)/ablation" \
+  --writer "$(ABLATION_PATHS)"
+
 .PHONY: report-ablation
 report-ablation: $(STAMP) ## Check results/ablation/report against its rebuild from results/ablation/ alone (UPDATE=1 replaces it)
-	$(CHECK) $(RESULTS)/ablation/report --writer "analysis.ablation report $(RESULTS)/ablation" \
-	  --writer "$(ABLATION_PATHS)"
+	$(ABLATION_CHECK)
 
 # Beyond the paper (README): the stress test of the safe-impact constraint and the noise-aware
 # ellipsoids, each a sweep whose compact records and report are committed.
