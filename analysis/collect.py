@@ -509,7 +509,7 @@ def write_csv(frame: pd.DataFrame, path: Path, exact: bool = False) -> Path:
     if exact:
         frame.to_csv(path, index=False)
         return path
-    mixed = frame.select_dtypes(include="object").columns
+    mixed = frame.select_dtypes(include="object", exclude="str").columns
     if len(mixed):
         frame = frame.assign(
             **{
