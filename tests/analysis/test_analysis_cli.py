@@ -14,6 +14,7 @@ import pytest
 
 from analysis.__main__ import main
 from analysis.audit import EXIT_INPUT
+from records import FLOAT_DIGITS
 from tests.analysis import synthetic
 
 OUTPUTS = (
@@ -257,7 +258,8 @@ def test_iterations_mean_is_the_mean_of_the_steps_iterations(
     for row in trials.itertuples(index=False):
         record = json.loads((sweep / str(row.record_path)).read_text())
         expected = np.mean([step["iterations"] for step in record["steps"]])
-        assert row.iterations_mean == pytest.approx(expected, rel=1e-12)
+        # trials.csv holds 12 significant digits (records/text.py): one unit of the 12th.
+        assert row.iterations_mean == pytest.approx(expected, rel=10.0 ** (1 - FLOAT_DIGITS))
         checked += 1
     assert checked == 90
     assert trials["iterations_mean"].nunique() > 1  # the synthetic steps vary
