@@ -33,6 +33,10 @@ path, is clear of every static box by more than 1e-6 m: there they cannot find a
 this broad phase changes no result (``World.broad_phase``; the tests compare it with querying
 at every sub-step).
 
+Without static shapes (``solid_obstacles = False``, the original's world) none of this applies:
+the human is integrated as the original integrates it (envs2d.original_sde) and clipped into the
+box, the robot moves exactly (``World._step_without_shapes``).
+
 Integration order per sub-step: noise jump and projection, then ``space.step(dt)`` (pymunk
 integrates positions, detects contacts, then integrates velocities with the applied force), then
 the projection, then recording.
@@ -53,6 +57,7 @@ from envs2d.environment import Environment, ObstacleBox
 from envs2d.grid import FloatArray, Grid, GridParams
 from envs2d.human_qp import HumanPlan, HumanQPParams, solve_human_qp
 from envs2d.mdp import MDPParams, Policy, solve_policy
+from envs2d.original_sde import original_human_path
 from envs2d.reference import Reference, ReferenceParams, reference_trajectory
 
 _HUMAN_COLLISION_TYPE = 1
@@ -104,7 +109,8 @@ class WorldParams:
     solid_obstacles: bool = True
     """S2.4: the obstacle and the four walls are solid static shapes. ``False`` is the original
     implementation's world (ORIGINAL 2.4, S11 item 1): no static shape at all, the obstacle
-    shapes only the MDP, and the human's state is clipped into the box after every step."""
+    shapes only the MDP, the human is integrated as the original integrates it (SRI2 on its
+    0.02-s grid, envs2d.original_sde) and its state is clipped into the box after every step."""
     clip_margin: float = 1e-5
     """ORIGINAL 2.4: with ``solid_obstacles = False``, positions are clipped into the box shrunk
     by this margin (and the robot, when the caller asks for it, into its own box)."""
@@ -113,6 +119,9 @@ class WorldParams:
     shrunk by this margin, or plans without bounds (None, S2.3 as written). With solid walls, a
     plan through a wall is stopped by it and the rest of the open-loop controls then throw the
     human back (docs/fidelity.md, "Why H-Away-R differs")."""
+    original_substeps_per_interval: int = 2
+    """ORIGINAL 2.4: with ``solid_obstacles = False``, the human is integrated on the original's
+    grid of ``dt_env = 0.02`` s, ``substep`` times this (envs2d.original_sde)."""
     velocity_clip: float = 100.0 - 1e-5
     """ORIGINAL 2.4: with ``solid_obstacles = False``, each human velocity component is clipped
     to +-this after every step (it never binds: the human walks at ~0.1 m/s)."""
@@ -130,6 +139,14 @@ class WorldParams:
             raise ValueError(
                 f"substeps_per_step * substep ({duration}) must equal the QP's applied duration "
                 f"({self.qp.applied_duration})"
+            )
+        if (
+            self.original_substeps_per_interval < 1
+            or self.substeps_per_step % self.original_substeps_per_interval != 0
+        ):
+            raise ValueError(
+                f"original_substeps_per_interval ({self.original_substeps_per_interval}) must "
+                f"divide substeps_per_step ({self.substeps_per_step})"
             )
         if self.substeps_per_step % self.qp.n_applied != 0:
             raise ValueError(
@@ -417,6 +434,10 @@ class World:
         acceleration = None if robot_acceleration is None else np.asarray(robot_acceleration, float)
         n = p.substeps_per_step
         noise = self._rng.normal(0.0, p.noise_sigma * math.sqrt(p.substep), size=(n, 2))
+        if not p.solid_obstacles:
+            return self._step_without_shapes(
+                plan, reference, noise, start_velocity, acceleration, robot_box
+            )
         jumps = [(float(x), float(y)) for x, y in noise]  # as _vec would give, once per step
         forces = [_vec(u) for u in plan.applied_controls]
         states = np.empty((4, n + 1, 2))
@@ -446,6 +467,68 @@ class World:
         self._record(states, n)
         return StepTrajectory(
             time=p.substep * np.arange(n + 1, dtype=float),
+            human_position=states[0],
+            human_velocity=states[1],
+            robot_position=states[2],
+            robot_velocity=states[3],
+            contact=contact,
+            human_plan=plan,
+            reference=reference,
+        )
+
+    def _step_without_shapes(
+        self,
+        plan: HumanPlan,
+        reference: Reference,
+        noise: FloatArray,
+        robot_velocity: FloatArray,
+        robot_acceleration: FloatArray | None,
+        robot_box: tuple[float, float, float] | None,
+    ) -> StepTrajectory:
+        """One step of the original's world (``solid_obstacles = False``, ORIGINAL 2.4).
+
+        Nothing in it is solid, so pymunk has nothing to resolve: the human is integrated as the
+        original integrates it (:func:`envs2d.original_sde.original_human_path`: SRI2 on the
+        original's grid, the whole plan's controls held by the original's zero-order hold), the
+        robot moves exactly (constant velocity, or ``robot_acceleration`` as in :meth:`step`),
+        and a contact flag is ``||pR - pH|| < contact_distance`` at the recorded instant. Then
+        the original's clipping (:meth:`_clip_human`, ``robot_box``).
+        """
+        p = self.params
+        start = self.state
+        n = p.substeps_per_step
+        time = p.substep * np.arange(n + 1, dtype=float)
+        human_position, human_velocity = original_human_path(
+            start.human_position,
+            start.human_velocity,
+            plan.controls,
+            self._qp.step,
+            p.human_mass,
+            p.step_duration,
+            noise,
+            p.original_substeps_per_interval,
+        )
+        acceleration = np.zeros(2) if robot_acceleration is None else robot_acceleration
+        robot_position = (
+            start.robot_position
+            + np.outer(time, robot_velocity)
+            + 0.5 * np.outer(time**2, acceleration)
+        )
+        robot_velocity_path = robot_velocity + np.outer(time, acceleration)
+        distance = np.linalg.norm(robot_position - human_position, axis=1)
+        contact = distance < p.contact_distance
+        contact[0] = False
+        self._human.position = _vec(human_position[-1])
+        self._human.velocity = _vec(human_velocity[-1])
+        self._robot.position = _vec(robot_position[-1])
+        self._robot.velocity = _vec(robot_velocity_path[-1])
+        self._clip_human()
+        if robot_box is not None:
+            self._clip_robot(*robot_box)
+        states = np.stack([human_position, human_velocity, robot_position, robot_velocity_path])
+        self._record(states, n)
+        return StepTrajectory(
+            time=time,
             human_position=states[0],
             human_velocity=states[1],
             robot_position=states[2],

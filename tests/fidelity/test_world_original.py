@@ -111,10 +111,12 @@ def _human_fixture(behaviour: str) -> dict[str, Any]:
 def test_human_step_noise_free(fixture_name: str, human: str, solid: bool) -> None:
     """Reference, QP controls and the noise-free end state of one step (ORIGINAL 2.2-2.4).
 
-    The original integrates the piecewise-constant forces exactly; pymunk's sub-steps move the
-    position with the velocity before each sub-step's force, which lags the exact path by
-    ``dt/2`` times the velocity change (bounded below). In free space the obstacle's solidity
-    changes nothing, so both worlds must agree with the original alike.
+    The pymunk world (solid) against the original's exact noise-free ``odeint`` end state:
+    pymunk's sub-steps move the position with the velocity before each sub-step's force, which
+    lags the exact path by ``dt/2`` times the velocity change (bounded below). The world without
+    shapes integrates as the original's SDE does (SRI2 on 51 points, envs2d.original_sde): its
+    velocity is the original's SDE velocity, which no noise enters, and its noise-free position
+    stays within the SDE's velocity lag (``|v_sde - v_ode|`` over the 1-s step) of the exact one.
     """
     fixture = _human_fixture(fixture_name)
     settings = _settings("env1", human, f"fidelity.solid_obstacles={str(solid).lower()}")
@@ -131,10 +133,68 @@ def test_human_step_noise_free(fixture_name: str, human: str, solid: bool) -> No
     controls = trajectory.human_plan.controls
     np.testing.assert_allclose(controls, fixture["hmpc_uHs_1_T"], atol=2e-5)
     end = fixture["ode_end_state_noise_free"]
+    if not solid:
+        sde_velocity = np.array(fixture["sde_end_state_seed_dependent"]["vH"])
+        np.testing.assert_allclose(trajectory.human_velocity[-1], sde_velocity, atol=1e-6)
+        sde_lag = np.abs(sde_velocity - np.array(end["vH"])).max()
+        np.testing.assert_allclose(trajectory.human_position[-1], end["pH"], atol=sde_lag)
+        return
     velocity_change = np.abs(np.array(end["vH"]) - np.array(start["vH"])).max()
     lag = settings.world.substep / 2 * velocity_change + 1e-6
     np.testing.assert_allclose(trajectory.human_velocity[-1], end["vH"], atol=1e-6)
     np.testing.assert_allclose(trajectory.human_position[-1], end["pH"], atol=lag)
+
+
+@pytest.mark.parametrize("name", TRACES)
+def test_human_velocity_replays_the_original(name: str) -> None:
+    """ORIGINAL 2.4: the human's velocity at the end of every recorded transition.
+
+    No noise enters the velocity, so it is deterministic given the state at the start of the
+    step: our QP's controls through the original's SRI2 integration and zero-order hold
+    (envs2d.original_sde) give the original's SDE velocity to the original's IPOPT tolerance
+    (exact integration misses it by up to 0.05 m/s, the end velocity that enters the original's
+    Hermite collision judging and the next step's plan). The positions' residuals are the noise:
+    their spread is ``noise_sigma`` (checked over all traces together below).
+    """
+    trace = load(name)
+    settings = _settings(ENVS[trace["env"]], HUMANS[trace["behaviour"]])
+    robot = settings.planner.robot
+    world = _world(settings, noise=0.0)
+    for step in trace["iterations"][:-1]:
+        control = np.array(step["us_1_T_opt"][0]) if step["init_safe"] else np.zeros(2)
+        acceleration, box = original_robot_step(
+            control, robot.position_bounds, robot.velocity_bound, settings.world.clip_margin
+        )
+        world.reset(step["cur_pH"], step["cur_vH"], step["cur_pR"], step["cur_vR"])
+        trajectory = world.step(step["cur_vR"], robot_acceleration=acceleration, robot_box=box)
+        np.testing.assert_allclose(trajectory.human_velocity[-1], step["next_vH"], atol=1e-6)
+
+
+def test_human_position_residuals_are_the_noise() -> None:
+    """ORIGINAL 2.4: the original's recorded end positions minus our noise-free ones, over every
+    transition of the traces (the CA and CASI traces of a seed share their first draws, so only
+    distinct residuals count): mean near 0 and spread ``noise_sigma`` per axis, as a Brownian
+    increment over 1 s is, i.e. the same noise magnitude as our sub-step draws."""
+    residuals: dict[tuple[float, float], np.ndarray] = {}
+    for name in TRACES:
+        trace = load(name)
+        settings = _settings(ENVS[trace["env"]], HUMANS[trace["behaviour"]])
+        robot = settings.planner.robot
+        world = _world(settings, noise=0.0)
+        for step in trace["iterations"][:-1]:
+            control = np.array(step["us_1_T_opt"][0]) if step["init_safe"] else np.zeros(2)
+            acceleration, box = original_robot_step(
+                control, robot.position_bounds, robot.velocity_bound, settings.world.clip_margin
+            )
+            world.reset(step["cur_pH"], step["cur_vH"], step["cur_pR"], step["cur_vR"])
+            end = world.step(step["cur_vR"], robot_acceleration=acceleration, robot_box=box)
+            residual = np.array(step["next_pH"]) - end.human_position[-1]
+            residuals[tuple(np.round(residual, 9))] = residual
+    values = np.array(list(residuals.values()))
+    sigma = _settings("env1", "indep").world.noise_sigma
+    assert len(values) > 60
+    assert np.all(np.abs(values.mean(axis=0)) < 3 * sigma / np.sqrt(len(values)))
+    assert np.all(np.abs(values.std(axis=0) / sigma - 1.0) < 0.2)
 
 
 @pytest.mark.parametrize("seed", range(3))
