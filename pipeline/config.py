@@ -91,6 +91,11 @@ class Range:
         return f"in {left}{self.low:g}, {self.high:g}{right}"
 
 
+#: Largest planning horizon ``robot.horizon`` (T = 4 in the paper, S4). The NLP grows faster
+#: than linearly in T: at T = 20 one step's solve took 2.5 s on this machine, and T = 200 did
+#: not finish a 2-step trial in 200 s, so a larger value is a typo, not an experiment.
+MAX_HORIZON = 20
+
 POSITIVE = Range(0.0, open_low=True)
 NON_NEGATIVE = Range(0.0)
 AT_LEAST_ONE = Range(1.0)
@@ -131,7 +136,7 @@ SETTING_RANGES: dict[str, Range] = {
     "robot.goal": ANY_FINITE,
     "robot.goal_tolerance": POSITIVE,
     "robot.mass": POSITIVE,
-    "robot.horizon": AT_LEAST_ONE,
+    "robot.horizon": Range(1.0, MAX_HORIZON),
     "robot.dt": POSITIVE,
     "robot.control_bound": POSITIVE,
     "robot.position_bounds": ANY_FINITE,
@@ -435,7 +440,34 @@ def read_dataclass(cls: type[Any], mapping: Any, source: str, key: str) -> Any:
 # ---------------------------------------------------------------------------- the trial
 
 
-def group_sources(choices: Mapping[str, Any] | None, conf_dir: str = "conf") -> dict[str, str]:
+#: The project's own config directory (named ``conf/...`` in messages).
+PROJECT_CONF = Path(__file__).resolve().parents[1] / "conf"
+
+
+def searched_dirs(config_sources: Any) -> list[Path]:
+    """The ``file://`` folders of Hydra's ``runtime.config_sources``, in search order."""
+    out = []
+    for source in config_sources or ():
+        if isinstance(source, Mapping) and source.get("schema") == "file" and source.get("path"):
+            out.append(Path(str(source["path"])))
+    return out
+
+
+def _option_file(group: str, choice: str, conf_dir: str, search: Sequence[Path]) -> str:
+    """``conf/GROUP/CHOICE.yaml``, or the full path of the file Hydra found it in, when that
+    is a folder of ``hydra.searchpath`` (the first in search order that has it)."""
+    for root in search:
+        candidate = root / group / f"{choice}.yaml"
+        if candidate.is_file():
+            if root.resolve() != PROJECT_CONF:
+                return str(candidate)
+            break
+    return f"{conf_dir}/{group}/{choice}.yaml"
+
+
+def group_sources(
+    choices: Mapping[str, Any] | None, conf_dir: str = "conf", search: Sequence[Path] = ()
+) -> dict[str, str]:
     """The file behind each config group, for error messages.
 
     Parameters
@@ -444,12 +476,15 @@ def group_sources(choices: Mapping[str, Any] | None, conf_dir: str = "conf") -> 
         Hydra's ``runtime.choices`` (group -> chosen option); None outside Hydra.
     conf_dir : str
         The config directory as a user would name it.
+    search : sequence of Path
+        Hydra's config folders in search order (:func:`searched_dirs`): an option found in a
+        user's ``hydra.searchpath`` folder is named by its full path, not as ``conf/...``.
     """
     out = {}
     for group in (*GROUPS, *OPTIONAL_GROUPS):
         choice = None if choices is None else choices.get(group)
         out[group] = (
-            f"{conf_dir}/{group}/{choice}.yaml{OVERRIDE_HINT}"
+            f"{_option_file(group, str(choice), conf_dir, search)}{OVERRIDE_HINT}"
             if choice
             else f"config key '{group}'"
         )

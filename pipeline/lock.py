@@ -15,6 +15,7 @@ import fcntl
 import json
 import os
 import socket
+import stat
 import sys
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
@@ -39,6 +40,18 @@ class LockHolder:
     def describe(self) -> str:
         """``pid 123 on host since 2026-...: python -m pipeline.run ...``."""
         return f"pid {self.pid} on {self.host} since {self.started_at}: {self.command}"
+
+
+class LockRefused(RuntimeError):
+    """``DIR/sweep.lock`` is not a regular file of the results folder (a symbolic link, a
+    folder, a pipe ...): writing the holder's name into it would write through it."""
+
+    def __init__(self, path: Path, what: str) -> None:
+        super().__init__(
+            f"{path} {what}, not a regular file; nothing was run. A lock is never written "
+            "through a link: remove it (rm) and run again."
+        )
+        self.path = path
 
 
 class ResultsLocked(RuntimeError):
@@ -76,6 +89,33 @@ def _me() -> LockHolder:
     )
 
 
+def _open_lock(path: Path) -> int:
+    """Open (or create) the lock file without following a symbolic link, and only if it is a
+    regular file: another user's link to their own file would otherwise be truncated and
+    overwritten with the holder's JSON. ``O_NONBLOCK`` keeps a named pipe from blocking the
+    open; it does not change how a regular file is read or written.
+
+    Raises
+    ------
+    LockRefused
+        The path is a symbolic link or not a regular file.
+    """
+    flags = os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0)
+    try:
+        fd = os.open(path, flags, 0o644)
+    except OSError as error:
+        if path.is_symlink():
+            raise LockRefused(path, f"is a symbolic link (to {os.readlink(path)})") from None
+        if path.exists() and not path.is_file():
+            raise LockRefused(path, "is not a file") from None
+        raise LockRefused(path, f"cannot be opened ({error.strerror})") from None
+    mode = os.fstat(fd).st_mode
+    if not stat.S_ISREG(mode):
+        os.close(fd)
+        raise LockRefused(path, "is a directory" if stat.S_ISDIR(mode) else "is a special file")
+    return fd
+
+
 @dataclass
 class ResultsLock:
     """A held lock (:func:`acquire`); :meth:`release` gives it up."""
@@ -103,11 +143,13 @@ def acquire(results_dir: Path) -> ResultsLock:
     ------
     ResultsLocked
         Another process holds it; the message names the holder.
+    LockRefused
+        ``DIR/sweep.lock`` is a symbolic link or not a regular file (it is never followed).
     """
     results_dir.mkdir(parents=True, exist_ok=True)
     path = results_dir / records.LOCK_FILE
     while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+        fd = _open_lock(path)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:

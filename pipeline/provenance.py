@@ -68,6 +68,34 @@ def code_version() -> dict[str, Any]:
     return git_state(REPO_ROOT)
 
 
+def provenance_warning(state: dict[str, Any]) -> str | None:
+    """What a sweep says at its start when its records cannot name the code that made them:
+    no git commit (git missing, or not a checkout) or a working tree with uncommitted changes.
+
+    Parameters
+    ----------
+    state : dict
+        :func:`git_state` (``git_commit``, ``git_dirty``).
+
+    Returns
+    -------
+    str or None
+        The warning, or None when the commit is known and the tree clean.
+    """
+    if state.get("git_commit") is None:
+        return (
+            f"provenance: no git commit for {REPO_ROOT} (git is not on PATH, fails, or this is "
+            "not a git checkout); every record and the manifest get git_commit null and the "
+            "report will say the code version is unknown"
+        )
+    if state.get("git_dirty"):
+        return (
+            f"provenance: the working tree at {REPO_ROOT} has uncommitted changes; the records "
+            f"name commit {state['git_commit']} with git_dirty true, which does not reproduce them"
+        )
+    return None
+
+
 @functools.cache
 def environment_info() -> dict[str, Any]:
     """Package versions, Python and platform (cached per process)."""

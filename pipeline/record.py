@@ -131,8 +131,8 @@ def running(settings: TrialSettings) -> Iterator[Path]:
 def read_running(directory: Path) -> dict[str, Any] | None:
     """The running marker of a trial folder (:func:`running`), or None if it has none."""
     try:
-        data = json.loads((directory / records.RUNNING_FILE).read_text())
-    except (OSError, ValueError):
+        data = records.read_json(directory / records.RUNNING_FILE)
+    except records.RecordError:
         return None
     return data if isinstance(data, dict) else None
 

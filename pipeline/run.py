@@ -27,11 +27,13 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 import dataclasses  # noqa: E402
 import logging  # noqa: E402
 import sys  # noqa: E402
+import time  # noqa: E402
 from collections.abc import Callable, Mapping  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any, cast  # noqa: E402
 
 import hydra  # noqa: E402
+import yaml  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from hydra.errors import (  # noqa: E402
     HydraException,
@@ -46,7 +48,14 @@ import records  # noqa: E402
 from envs2d.validation import ConfigError  # noqa: E402
 from pipeline import chunks, lock  # noqa: E402
 from pipeline import record as rec  # noqa: E402
-from pipeline.config import TrialSettings, blame, build_settings, group_sources  # noqa: E402
+from pipeline.config import (  # noqa: E402
+    TrialSettings,
+    blame,
+    build_settings,
+    group_sources,
+    searched_dirs,
+)
+from pipeline.provenance import utc_now  # noqa: E402
 from pipeline.trial import execute  # noqa: E402
 
 #: Exit status of a command whose config or overrides are invalid (nothing was run).
@@ -62,6 +71,16 @@ log = logging.getLogger(__name__)
 
 class OverwriteRefused(RuntimeError):
     """Running would replace results computed with another config; nothing was run."""
+
+
+#: Refusals before anything runs: one ``error:`` line and exit status 2, never a traceback.
+REFUSALS: tuple[type[BaseException], ...] = (
+    ConfigError,
+    lock.ResultsLocked,
+    lock.LockRefused,
+    OverwriteRefused,
+    records.LayoutError,
+)
 
 
 def results_subdir(results_dir: Any, subdir: str) -> str:
@@ -85,8 +104,13 @@ def settings_from_hydra(cfg: DictConfig) -> TrialSettings:
     plain.pop("hydra", None)
     choices = HydraConfig.get().runtime.choices if HydraConfig.initialized() else None
     overrides = list(HydraConfig.get().overrides.task) if HydraConfig.initialized() else []
+    search = (
+        searched_dirs(OmegaConf.to_container(HydraConfig.get().runtime.config_sources))
+        if HydraConfig.initialized()
+        else []
+    )
     try:
-        return build_settings(plain, group_sources(choices))
+        return build_settings(plain, group_sources(choices, search=search))
     except ConfigError as error:
         raise blame(error, overrides) from error
 
@@ -112,14 +136,51 @@ def run_one(settings: TrialSettings, skip_done: bool = True) -> dict[str, Any]:
         found = records.check_trial(directory, settings.key)
         if found.state == "ok" and overwrite_problem(settings, found) is None:
             return {"status": "skipped", "dir": str(directory)}
-    with rec.running(settings):
-        record = execute(settings)
+    started_at, started = utc_now(), time.perf_counter()
+    try:
+        with rec.running(settings):
+            record = execute(settings)
+    except OSError as error:  # its folder cannot be written: this trial fails, not the sweep
+        return write_failure(settings, error, started_at, time.perf_counter() - started)
     out: dict[str, Any] = {"status": record.status, "dir": str(directory)}
     if record.summary is not None:
         out.update(dataclasses.asdict(record.summary))
     elif record.error is not None:
         out["error"] = record.error.message
     return out
+
+
+def write_failure(
+    settings: TrialSettings, error: OSError, started_at: str, wall: float
+) -> dict[str, Any]:
+    """The result of a trial whose files could not be written (a full disk, a folder made
+    read-only): its ``failed`` record, naming the error, if that can be written; else only the
+    result, whose error names the folder (the sweep's summary lists it).
+
+    Parameters
+    ----------
+    settings : TrialSettings
+        The trial.
+    error : OSError
+        What writing raised (``[Errno 28] No space left on device: ...``).
+    started_at : str
+        When the trial started (UTC).
+    wall : float
+        Seconds since then.
+
+    Returns
+    -------
+    dict
+        ``{"status": "failed", "dir": ..., "error": ...}``.
+    """
+    directory = rec.trial_dir(settings)
+    message = f"cannot write the trial's files: {error}"
+    log.error("%s: %s", settings.key, message)
+    try:
+        rec.write_trial(settings, rec.failed_record(settings, error, started_at, wall))
+    except OSError as again:
+        message += f"; its failed record could not be written either ({again.strerror})"
+    return {"status": records.STATUS_FAILED, "dir": str(directory), "error": message}
 
 
 def run_single(settings: TrialSettings, skip_done: bool, overwrite: bool) -> dict[str, Any]:
@@ -214,11 +275,14 @@ def main(cfg: DictConfig) -> dict[str, Any]:
         # Raised here, Hydra would first print "Error executing job with overrides: ...".
         print(f"error: {error}", file=sys.stderr, flush=True)
         raise SystemExit(EXIT_CONFIG) from None
-    result = (
-        run_single(settings, skip_done, overwrite)
-        if _single_run()
-        else run_one(settings, skip_done)
-    )
+    if _single_run():
+        try:
+            result = run_single(settings, skip_done, overwrite)
+        except REFUSALS as error:  # as above: no "Error executing job" line from Hydra
+            print(f"error: {error}", file=sys.stderr, flush=True)
+            raise SystemExit(EXIT_CONFIG) from None
+    else:
+        result = run_one(settings, skip_done)
     log.info("%s", result)
     if _single_run():
         print(trial_line(result), flush=True)
@@ -239,6 +303,22 @@ def _first_line(text: object) -> str:
     return next((line.strip() for line in str(text).splitlines() if line.strip()), "")
 
 
+def yaml_problem(error: yaml.YAMLError) -> str:
+    """``FILE, line L, column C: PROBLEM`` of a YAML error (a ``!!python`` tag, bad syntax).
+
+    Configs are plain YAML data: OmegaConf's loader constructs no Python object, so a tag
+    such as ``!!python/object/apply:os.system`` is refused; this names where it is.
+    """
+    mark = getattr(error, "problem_mark", None)
+    problem = getattr(error, "problem", None) or _first_line(error)
+    where = (
+        f"{mark.name}, line {mark.line + 1}, column {mark.column + 1}"
+        if mark is not None
+        else "a config file"
+    )
+    return f"{where}: {problem} (configs are plain YAML data; no tag constructs an object)"
+
+
 def short_error(error: BaseException) -> str | None:
     """One or two lines for an invalid config or override, or a refusal (the results folder is
     locked, or would be overwritten); None for any other exception.
@@ -253,8 +333,10 @@ def short_error(error: BaseException) -> str | None:
     str or None
         ``error: ...`` naming the file (or "command line"), the key and the value.
     """
-    if isinstance(error, ConfigError | lock.ResultsLocked | OverwriteRefused):
+    if isinstance(error, REFUSALS):
         return f"error: {error}"
+    if isinstance(error, yaml.YAMLError):  # a config file that is not plain YAML data
+        return f"error: {yaml_problem(error)}"
     # The sweeper's pre-flight error (its own text). Matched by name: Hydra's plugin discovery
     # imports the sweeper module itself, so its class is not the one an import here would see.
     if type(error).__name__ == "SweepConfigError":

@@ -266,10 +266,10 @@ def sweep_status(results_dir: str | Path) -> SweepStatus:
     summary_path = root / records.SUMMARY_FILE
     if summary_path.is_file():
         try:
-            summary = json.loads(summary_path.read_text())
+            summary = records.read_json(summary_path)
             # ISO 8601 UTC strings of one format compare in time order.
             finished = str(summary.get("finished_at", "")) >= created_at
-        except (OSError, ValueError):
+        except (records.RecordError, AttributeError):
             finished = False
     states: list[TrialState] = []
     directories: set[Path] = set()
@@ -277,9 +277,13 @@ def sweep_status(results_dir: str | Path) -> SweepStatus:
     found: list[records.TrialRecord] = []
     for key in manifest.trials:
         planners[key.planner] = None
-        directory = records.trial_dir(root, key)
+        try:
+            directory = records.trial_dir(root, key)
+            check = records.check_trial(directory, key)
+        except records.LayoutError as refused:  # a link in the way: nothing there is trusted
+            directory = root / key.env / key.human / key.planner / f"trial_{key.trial:02d}"
+            check = records.TrialCheck("invalid", reason=str(refused))
         directories.add(directory)
-        check = records.check_trial(directory, key)
         if check.state in ("ok", "failed") and check.record is not None:
             found.append(check.record)
         state, error = _state(check, finished)

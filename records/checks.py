@@ -222,6 +222,79 @@ def _config_int(config: Mapping[str, Any], block: str, key: str) -> int | None:
     return value if isinstance(value, int) and not isinstance(value, bool) else None
 
 
+def _config_number(config: Mapping[str, Any], block: str, key: str) -> float | None:
+    node = config.get(block)
+    value = node.get(key) if isinstance(node, Mapping) else None
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        return None
+    return float(value)
+
+
+def _config_point(config: Mapping[str, Any], block: str, key: str) -> np.ndarray | None:
+    node = config.get(block)
+    value = node.get(key) if isinstance(node, Mapping) else None
+    if not (isinstance(value, list | tuple) and len(value) == 2):
+        return None
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in value):
+        return None
+    return np.asarray(value, dtype=float)
+
+
+def own_config_problems(record: TrialRecord, trajectory: Trajectory | None = None) -> list[str]:
+    """Where an ok record contradicts its own config: ``omega_max_judged`` is not the config's
+    ``planner.omega_max_judged``, a step starts inside the goal tolerance (the trial ends
+    there, S7.2a), or ``summary.reached_goal`` disagrees with the robot's final distance to
+    ``robot.goal`` against ``robot.goal_tolerance`` (the end of ``trajectory.npz``; checked only
+    when the trajectory is given). Empty if consistent.
+
+    Parameters
+    ----------
+    record : TrialRecord
+        An ok record (a failed one has nothing to check).
+    trajectory : Trajectory, optional
+        Its ``trajectory.npz``.
+
+    Returns
+    -------
+    list of str
+        One line per problem, naming the field and both values.
+    """
+    summary = record.summary
+    if not record.ok or summary is None:
+        return []
+    out = []
+    judged = _config_number(record.config, "planner", "omega_max_judged")
+    if judged is not None and not (
+        math.isfinite(record.omega_max_judged)
+        and math.isclose(record.omega_max_judged, judged, rel_tol=RELATIVE_TOLERANCE)
+    ):
+        out.append(
+            f"omega_max_judged is {record.omega_max_judged} but its config's "
+            f"planner.omega_max_judged is {judged}"
+        )
+    goal = _config_point(record.config, "robot", "goal")
+    tolerance = _config_number(record.config, "robot", "goal_tolerance")
+    if goal is None or tolerance is None:
+        return out
+    for step in record.steps:
+        distance = float(np.linalg.norm(step.robot_position - goal))
+        if distance < tolerance:
+            out.append(
+                f"steps[{step.i}] starts {distance:.6g} m from robot.goal, inside "
+                f"robot.goal_tolerance = {tolerance:g}: the trial ends there (S7.2a)"
+            )
+            break
+    if trajectory is not None and trajectory.n_steps > 0:
+        final = float(np.linalg.norm(trajectory.robot_position[-1, -1] - goal))
+        if summary.reached_goal != (final < tolerance):
+            out.append(
+                f"summary.reached_goal is {str(summary.reached_goal).lower()} but the robot ends "
+                f"{final:.6g} m from robot.goal ({TRAJECTORY_FILE}), robot.goal_tolerance = "
+                f"{tolerance:g}"
+            )
+    return out
+
+
 def record_problems(record: TrialRecord, trajectory: Trajectory | None = None) -> list[str]:
     """Why an ok record cannot be trusted: its summary does not follow from its steps (and its
     trajectory, if given), or its steps disagree with its config. Empty if consistent.
@@ -279,6 +352,7 @@ def record_problems(record: TrialRecord, trajectory: Trajectory | None = None) -
             out.append(f"summary.{name} is {got} but the steps give {want}")
     if trajectory is not None:
         out.extend(_trajectory_problems(record, trajectory))
+    out.extend(own_config_problems(record, trajectory))
     return out
 
 

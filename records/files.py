@@ -11,6 +11,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import stat
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -46,17 +47,69 @@ def write_bytes_atomic(path: Path, data: bytes) -> None:
         raise
 
 
-def read_json(path: Path) -> Any:
-    """Decode a JSON file; a missing, unreadable or malformed file is a :class:`RecordError`."""
+MAX_JSON_BYTES = 256 * 2**20
+"""Largest JSON document read (record, manifest, chunk, summary). A full record of a 50-step
+trial is well under 10 MB; a larger file is not one of ours, and reading it whole (a link to
+``/dev/zero``, say) would only exhaust the reader's memory."""
+MAX_NPZ_BYTES = 2**30
+"""Largest ``trajectory.npz`` read (a 50-step trajectory is about 100 kB)."""
+
+
+def read_regular(path: Path, limit: int) -> bytes:
+    """The bytes of ``path`` if it is a regular file of at most ``limit`` bytes.
+
+    The file is opened with ``O_NONBLOCK`` (a named pipe would block an ordinary open until a
+    writer comes, forever) and checked with ``fstat`` on the open descriptor (what was checked
+    is what is read); at most ``limit + 1`` bytes are ever read.
+
+    Raises
+    ------
+    RecordError
+        Missing, a directory, a pipe or device, larger than ``limit``, or unreadable.
+    """
     try:
-        text = path.read_text(encoding="utf-8")
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise RecordError(path, "is missing") from None
     except IsADirectoryError:
         raise RecordError(path, "is a directory, not a file") from None
-    except (OSError, UnicodeDecodeError) as error:
-        raise RecordError(path, f"cannot be read ({error})") from None
+    except OSError as error:
+        raise RecordError(path, f"cannot be read ({error.strerror})") from None
     try:
-        return json.loads(text)
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise RecordError(path, "is a directory, not a file")
+        if not stat.S_ISREG(info.st_mode):
+            raise RecordError(path, "is not a regular file (a pipe, socket or device); not read")
+        if info.st_size > limit:
+            raise RecordError(path, f"has {info.st_size} bytes, more than the {limit} read")
+        with os.fdopen(os.dup(fd), "rb") as handle:
+            data = handle.read(limit + 1)
+    except OSError as error:
+        raise RecordError(path, f"cannot be read ({error.strerror})") from None
+    finally:
+        os.close(fd)
+    if len(data) > limit:  # it grew while being read
+        raise RecordError(path, f"has more than the {limit} bytes read")
+    return data
+
+
+def _no_constant(token: str) -> Any:
+    raise ValueError(f"{token} is not a JSON number (the writer never emits it)")
+
+
+def read_json(path: Path) -> Any:
+    """Decode a JSON file; a missing, unreadable, oversized, non-regular or malformed file is
+    a :class:`RecordError` (:func:`read_regular`), and so is a ``NaN`` or ``Infinity`` token,
+    which strict JSON, and our writer (:func:`json_text`), never has."""
+    data = read_regular(path, MAX_JSON_BYTES)
+    try:
+        return json.loads(data.decode("utf-8"), parse_constant=_no_constant)
+    except UnicodeDecodeError as error:
+        raise RecordError(path, f"cannot be read ({error})") from None
     except json.JSONDecodeError as error:
+        raise RecordError(path, f"is not valid JSON ({error})") from None
+    except (ValueError, RecursionError) as error:
         raise RecordError(path, f"is not valid JSON ({error})") from None
 
 
@@ -95,10 +148,9 @@ def read_trajectory(path: Path) -> Trajectory:
     RecordError
         The file is missing, not an ``.npz``, or lacks an array or has one of the wrong shape.
     """
-    if not path.is_file():
-        raise RecordError(path, "is missing" if not path.exists() else "is not a file")
+    data = read_regular(path, MAX_NPZ_BYTES)
     try:
-        with np.load(path, allow_pickle=False) as npz:
+        with np.load(io.BytesIO(data), allow_pickle=False) as npz:
             arrays = {name: npz[name] for name in npz.files}
     except (OSError, ValueError, EOFError) as error:
         raise RecordError(path, f"cannot be read as .npz ({error})") from None

@@ -98,7 +98,28 @@ def trial_dir(results_dir: str | os.PathLike[str], key: TrialKey) -> Path:
     path = Path(results_dir) / key.env / key.human / key.planner / f"trial_{key.trial:02d}"
     if not inside(results_dir, path):
         raise LayoutError(f"{path} lies outside the results folder {results_dir}")
+    link = first_link(results_dir, path)
+    if link is not None:
+        raise LayoutError(
+            f"{link} is a symbolic link (to {os.readlink(link)}); a trial's files are written "
+            f"only where its folder lies, never through a link: remove {link}"
+        )
     return path
+
+
+def first_link(root: str | os.PathLike[str], path: str | os.PathLike[str]) -> Path | None:
+    """The first component of ``path`` below ``root`` that is a symbolic link, or None.
+
+    ``root`` itself may be a link (a results folder on another disk); below it, the resolved
+    path must be the lexical one, or a link ``trial_01 -> trial_00`` would make one trial
+    overwrite its sibling's files.
+    """
+    current = Path(root)
+    for part in Path(path).relative_to(root).parts:
+        current = current / part
+        if current.is_symlink():
+            return current
+    return None
 
 
 def record_paths(results_dir: str | os.PathLike[str]) -> list[Path]:

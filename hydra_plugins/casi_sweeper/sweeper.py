@@ -40,6 +40,8 @@ import multiprocessing
 import os
 import re
 import shutil
+import signal
+import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -67,10 +69,11 @@ from pipeline.config import (
     blame,
     build_settings,
     group_sources,
+    searched_dirs,
 )
 from pipeline.manifest import manifest_conflicts, merged, new_manifest, shared_config
 from pipeline.progress import progress_text
-from pipeline.provenance import utc_now
+from pipeline.provenance import code_version, provenance_warning, utc_now
 from pipeline.run import OVERWRITE_OPTION, overwrite_problem
 from records import TrialKey
 
@@ -100,6 +103,50 @@ LAUNCH_RANGES: dict[str, tuple[Range, bool]] = {
     "hydra.launcher.num_cpus": (POSITIVE, False),
 }
 """Key -> (range, whether the value must be an integer)."""
+
+
+class SweepInterrupted(KeyboardInterrupt):
+    """SIGTERM or SIGINT reached the sweep's main process.
+
+    A KeyboardInterrupt, so that joblib's ``Parallel`` aborts the way it does on Ctrl-C: it
+    kills its loky workers before the exception leaves it. The default SIGTERM action ended
+    the main process at once and left the workers running under pid 1, still writing records
+    into a folder whose lock was free again.
+    """
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+def _interrupt(signum: int, frame: Any) -> None:
+    raise SweepInterrupted(signum)
+
+
+@contextlib.contextmanager
+def _signals_end_the_sweep() -> Any:
+    """SIGTERM and SIGINT raise :class:`SweepInterrupted` in the main thread while the block
+    runs (Python runs signal handlers there only); the previous handlers come back after."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = {s: signal.signal(s, _interrupt) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        yield
+    finally:
+        for number, handler in previous.items():
+            signal.signal(number, handler)
+
+
+def stop_local_workers() -> None:
+    """Kill the worker processes of joblib's reusable loky executor, if this process has one,
+    and wait for them (idle workers would otherwise outlive the sweep for loky's idle timeout).
+    Ray and Slurm workers belong to their cluster and are left alone."""
+    loky = sys.modules.get("joblib.externals.loky.reusable_executor")
+    executor = getattr(loky, "_executor", None) if loky is not None else None
+    if executor is not None:
+        with contextlib.suppress(Exception):
+            executor.shutdown(wait=True, kill_workers=True)
 
 
 class SweepConfigError(ValueError):
@@ -266,6 +313,7 @@ class TrialSweeper(BasicSweeper):
         try:
             cfg = self.hydra_context.config_loader.load_sweep_config(self.config, list(overrides))
             choices = cast(dict[str, Any], OmegaConf.to_container(cfg.hydra.runtime.choices))
+            search = searched_dirs(OmegaConf.to_container(cfg.hydra.runtime.config_sources))
             task = OmegaConf.masked_copy(cfg, [str(k) for k in cfg if k != "hydra"])
             plain = cast(
                 dict[str, Any], OmegaConf.to_container(task, resolve=True, throw_on_missing=True)
@@ -275,7 +323,7 @@ class TrialSweeper(BasicSweeper):
             raise SweepConfigError(
                 f"cannot compose job {' '.join(overrides)}: {first}; no trial was started"
             ) from error
-        return plain, group_sources(choices)
+        return plain, group_sources(choices, search=search)
 
     def _validate_group(self, jobs: _Group, total: int) -> list[_Validated]:
         """Compose the first job of a group once and build every job's settings from it.
@@ -494,18 +542,26 @@ class TrialSweeper(BasicSweeper):
     def _worker_died(self, p: PlannedTrial, error: BaseException) -> JobOutcome:
         """Write the ``failed`` record of a trial whose worker process died while running it."""
         marker = rec.read_running(p.directory) or {}
-        death = death_of(error)
-        message = (
-            f"the worker process running this trial (pid {marker.get('pid', '?')} on "
-            f"{marker.get('host', '?')}) died: {death}. A kill by the out-of-memory killer or "
-            "a crash in native code ends a worker this way; rerun the sweep to retry it"
-        )
+        if isinstance(error, OSError):  # the job itself raised it: no process died
+            kind = "OSError"
+            message = f"the job running this trial could not read or write a file: {error}"
+        else:
+            kind = "WorkerDied"
+            message = (
+                f"the worker process running this trial (pid {marker.get('pid', '?')} on "
+                f"{marker.get('host', '?')}) died: {death_of(error)}. A kill by the "
+                "out-of-memory killer or a crash in native code ends a worker this way; rerun "
+                "the sweep to retry it"
+            )
         cause = records.TrialError(
-            type="WorkerDied", message=message, traceback=f"{type(error).__name__}: {error}"
+            type=kind, message=message, traceback=f"{type(error).__name__}: {error}"
         )
         started = str(marker.get("started_at") or utc_now())
-        rec.write_trial(p.settings, rec.failed_record(p.settings, cause, started, None))
-        (p.directory / records.RUNNING_FILE).unlink(missing_ok=True)
+        try:
+            rec.write_trial(p.settings, rec.failed_record(p.settings, cause, started, None))
+            (p.directory / records.RUNNING_FILE).unlink(missing_ok=True)
+        except OSError as unwritable:  # the summary names it instead (it lists every failure)
+            message += f"; its failed record could not be written ({unwritable})"
         log.error("%s: %s", p.key, message)
         return JobOutcome(p, records.STATUS_FAILED, message)
 
@@ -621,6 +677,24 @@ class TrialSweeper(BasicSweeper):
             log.info("  ... and %d more", len(pending) - DRY_RUN_SHOWN)
 
     def sweep(self, arguments: list[str]) -> Any:
+        """Pre-flight, then the trials under the folder's lock (module docstring).
+
+        SIGTERM or SIGINT stops the workers (:func:`stop_local_workers`) before the lock is
+        released, and ends the sweep with exit status 128 + the signal's number.
+        """
+        try:
+            with _signals_end_the_sweep():
+                return self._sweep(arguments)
+        except SweepInterrupted as stopped:
+            stop_local_workers()
+            log.error(
+                "%s: the sweep was stopped; its workers are stopped, the trials that finished "
+                "keep their records; rerun the same command to go on",
+                signal.Signals(stopped.signum).name,
+            )
+            raise SystemExit(128 + stopped.signum) from None
+
+    def _sweep(self, arguments: list[str]) -> Any:
         assert self.config is not None and self.launcher is not None
         assert self.hydra_context is not None
         started = time.perf_counter()
@@ -651,13 +725,20 @@ class TrialSweeper(BasicSweeper):
                 log.warning(
                     "took over the stale lock of %s (that process is gone)", held.stale.describe()
                 )
+            unknown = provenance_warning(code_version())
+            if unknown is not None:
+                log.warning("%s", unknown)
             manifest = self.manifest_for(results_dir, experiment, planned)
             planned = self.resume(planned)
             self._remove_leftovers(results_dir)
             records.write_manifest(results_dir, manifest)
-            summary = self._run(
-                results_dir, experiment, planned, started, time.perf_counter() - tic
-            )
+            try:
+                summary = self._run(
+                    results_dir, experiment, planned, started, time.perf_counter() - tic
+                )
+            except SweepInterrupted:
+                stop_local_workers()  # before the lock is released: nobody writes after it
+                raise
         if summary and summary["n_failed"]:
             raise SystemExit(1)
         return summary
