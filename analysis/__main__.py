@@ -25,6 +25,7 @@ Exit status:
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -77,7 +78,13 @@ from analysis.report import (
     write_report,
 )
 from analysis.safety import positive_number
-from analysis.stats import SENSITIVITY_ZERO_METHODS, ZERO_METHOD, per_condition_tests, pooled_tests
+from analysis.stats import (
+    SENSITIVITY_ZERO_METHODS,
+    ZERO_METHOD,
+    SignedRankResult,
+    per_condition_tests,
+    pooled_tests,
+)
 from analysis.tables import layout_from, table2_frame, table2_markdown, write_table2
 
 
@@ -177,6 +184,10 @@ def option_arguments(args: argparse.Namespace) -> list[str]:
     return out
 
 
+#: Count columns of a test row (:func:`analysis.stats.pooled_tests`).
+TEST_COUNTS = ("n_matched", "n_dropped_a", "n_dropped_b")
+
+
 def tests_frame(
     trials: pd.DataFrame, planners: Sequence[str], conditions: Sequence[tuple[str, str]]
 ) -> pd.DataFrame:
@@ -201,8 +212,12 @@ def tests_frame(
         for z in (ZERO_METHOD, *SENSITIVITY_ZERO_METHODS)
     ]
     frames.append(per_condition_tests(trials, planners, conditions).assign(scope="per_condition"))
-    frame = pd.concat([f for f in frames if not f.empty], ignore_index=True)
     first = ["scope", "env", "human", "metric", "planner_a", "planner_b"]
+    made = [f for f in frames if not f.empty]
+    if not made:  # one planner: no pair to test; the report says so (no_pairs_note)
+        columns = [*(f.name for f in dataclasses.fields(SignedRankResult)), *TEST_COUNTS]
+        return pd.DataFrame(columns=[*first, *columns])
+    frame = pd.concat(made, ignore_index=True)
     return frame[first + [c for c in frame.columns if c not in first]]
 
 

@@ -30,6 +30,7 @@ from analysis.records import (
 )
 from records import (
     BOOKKEEPING_KEYS,
+    LayoutError,
     PairingProblem,
     TrialKey,
     iterations_mean,
@@ -129,6 +130,7 @@ class Completeness:
             and self.n_missing == 0
             and self.n_duplicate_keys == 0
             and self.n_unreadable == 0
+            and self.n_unexpected == 0
         )
 
     def sentence(self) -> str:
@@ -140,6 +142,10 @@ class Completeness:
             )
         elif self.complete:
             return f"Complete grid: {self.n_ok} of {self.n_expected} expected trials ok."
+        elif self.n_ok == self.n_expected and not (self.n_failed or self.n_missing):
+            head = (  # every expected trial is there, but the records hold more than the grid
+                f"NOT the manifest's grid: {self.n_ok} of {self.n_expected} expected trials ok"
+            )
         else:
             head = (
                 f"PARTIAL grid: {self.n_ok} of {self.n_expected} expected trials ok, "
@@ -211,8 +217,13 @@ class Collection:
 
 
 def canonical_record_path(root: Path, key: TrialKey) -> Path:
-    """Where the record of ``key`` lies (:func:`records.trial_dir`, then ``record.json``)."""
-    return trial_dir(root, key) / RECORD_FILE
+    """Where the record of ``key`` lies (:func:`records.trial_dir`, then ``record.json``);
+    lexically, where a link in the way makes :func:`records.trial_dir` refuse the folder (a
+    record found through it is then not the canonical one)."""
+    try:
+        return trial_dir(root, key) / RECORD_FILE
+    except LayoutError:
+        return root / key.env / key.human / key.planner / f"trial_{key.trial:02d}" / RECORD_FILE
 
 
 def _choose(root: Path, key: TrialKey, records: Sequence[LoadedRecord]) -> LoadedRecord:

@@ -229,8 +229,22 @@ def relative_path(path: Path, root: Path) -> str:
 
 
 def load_record(path: Path) -> LoadedRecord:
-    """Read and check one ``record.json`` (:func:`parse_record`); raises :class:`RecordError`."""
-    return parse_record(records.read_json(path), path)
+    """Read and check one ``record.json`` (:func:`parse_record`), and check it against its own
+    config (:func:`records.own_config_problems`: ``omega_max_judged``, and ``reached_goal``
+    against the final distance in the ``trajectory.npz`` beside it, when that can be read; an
+    unreadable trajectory is the audit's to report). Raises :class:`RecordError`.
+    """
+    record = parse_record(records.read_json(path), path)
+    trajectory = None
+    if record.ok:
+        try:
+            trajectory = records.read_trajectory(record.trajectory_path)
+        except RecordError:
+            pass
+    problems = records.own_config_problems(record, trajectory)
+    if problems:
+        raise RecordError(path, "; ".join(problems))
+    return record
 
 
 def load_contacts(record: LoadedRecord, margin: float = math.inf) -> NearContacts:

@@ -115,7 +115,12 @@ def completeness_section(inputs: ReportInputs) -> list[str]:
     else:
         lines += [
             f"Manifest: `{_name(c.manifest.path, inputs)}` (experiment `{c.manifest.experiment}`, "
-            f"{len(c.manifest.trials)} trials, git commit `{c.manifest.git_commit}`).",
+            f"{len(c.manifest.trials)} trials, "
+            + (
+                f"git commit `{c.manifest.git_commit}`)."
+                if c.manifest.git_commit is not None
+                else "**no git commit: the code version is unknown**)."
+            ),
             "",
         ]
     if c.missing:
@@ -174,6 +179,22 @@ def completeness_section(inputs: ReportInputs) -> list[str]:
     return lines
 
 
+def no_pairs_note(planners: Sequence[str]) -> str:
+    """Why a report has no signed-rank test and no claim comparing planners (S10).
+
+    Parameters
+    ----------
+    planners
+        The planners the records hold.
+    """
+    held = ", ".join(f"`{p}`" for p in planners) or "none"
+    return (
+        f"**No comparison can be made**: a signed-rank test pairs two planners' trials, and "
+        f"the records hold one planner ({held}). The claims (b)-(e), which compare planners, "
+        "cannot be decided from them; only claim (a) is checked."
+    )
+
+
 def tests_section(inputs: ReportInputs) -> list[str]:
     """Pooled tests, the sensitivity check and the per-condition summary."""
     tests = inputs.tests
@@ -198,6 +219,8 @@ def tests_section(inputs: ReportInputs) -> list[str]:
         "smallest attainable p | method | r_rb | median A-B | direction of A | note |",
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
+    if tests.empty:  # a subset of one planner: say so instead of empty tables
+        return [*lines[:-2], no_pairs_note(inputs.figure_planners), ""]
     for r in pooled.itertuples():
         lines.append(
             f"| {_metric(r.metric)} | {_pair(r.planner_a, r.planner_b)} | {r.n_matched} | "
@@ -411,6 +434,12 @@ def provenance_section(inputs: ReportInputs) -> list[str]:
             f"**The manifest was written by commit `{manifest.git_commit}`, which differs from "
             "the records' commit(s).**"
         )
+    unknown = sum(1 for r in records if r.provenance.git_commit is None)
+    if unknown:
+        lines.append(
+            f"**{unknown} record(s) name no git commit (git was missing or failed where they "
+            "ran): the code version that produced them is unknown.**"
+        )
     if dirty:
         lines.append(
             f"**{dirty} record(s) were produced from a working tree with uncommitted changes.**"
@@ -593,6 +622,8 @@ def render_report(inputs: ReportInputs) -> str:
         f"Data: {note} Details: [claims.csv](claims.csv).",
         "",
     ]
+    if len(inputs.figure_planners) < 2:
+        lines += [no_pairs_note(inputs.figure_planners), ""]
     lines += ["## Figures", ""]
     for path in inputs.figures:
         if path.suffix == ".png":
