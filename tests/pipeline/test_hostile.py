@@ -25,7 +25,7 @@ import records
 from pipeline import lock
 from pipeline import run as pipeline_run
 from pipeline.config import SettingsError, TrialSettings
-from pipeline.provenance import git_state, provenance_warning
+from pipeline.provenance import git_state
 from pipeline.status import format_status, sweep_status
 from records import (
     LOCK_FILE,
@@ -451,6 +451,8 @@ def test_a_sweep_without_git_warns_and_the_report_flags_it(tmp_path: Path) -> No
 
 
 def test_a_dirty_tree_is_a_warning(tmp_path: Path) -> None:
+    from pipeline.provenance import provenance_warning  # new in issue 20
+
     subprocess.run(["git", "init", "-q", str(tmp_path)], check=True)
     env = {"GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t"}
     env.update(GIT_COMMITTER_EMAIL="t@t", PATH=os.environ.get("PATH", ""))

@@ -247,9 +247,9 @@ def test_an_obstacle_over_a_dataset_start_is_refused_before_any_trial(tmp_path: 
         results, "env=blocked", f"hydra.searchpath=[file://{conf}]", cwd=tmp_path, check=False
     )
     assert proc.returncode != 0
-    assert "loop.dataset_starts[0]: inside the obstacle of blocked (conf/env/blocked.yaml" in (
-        proc.stderr
-    )
+    # Issue 20: the file is named where it is (the searchpath), not as conf/env/blocked.yaml.
+    blocked = conf / "env" / "blocked.yaml"
+    assert f"loop.dataset_starts[0]: inside the obstacle of blocked ({blocked}" in proc.stderr
     assert not results.exists() or not any(results.glob("env*"))
 
 
