@@ -6,7 +6,9 @@ p < 0.001; (e) no significant #SafeColl difference (p >= 0.05 for every planner 
 
 A directional comparison is supported when the pooled two-sided signed-rank test has
 p < :data:`ALPHA_STRONG` and the matched-pairs rank-biserial correlation has the claimed sign
-(A lower than B: negative; A higher: positive).
+(A lower than B: negative; A higher: positive). When its non-zero pairs are so few that the
+exact test's smallest attainable p is not below :data:`ALPHA_STRONG`, it "cannot be decided
+with n = ... pairs" (:func:`undecidable_verdict`): no data of that size could support it.
 """
 
 from __future__ import annotations
@@ -29,6 +31,33 @@ ALPHA = 0.05
 SUPPORTED = "supported"
 NOT_SUPPORTED = "not supported"
 NOT_TESTABLE = "not testable"
+CANNOT_DECIDE = "cannot be decided"
+"""Start of the verdict of a directional claim whose pairs are too few for its level: even the
+most extreme data could not reach p < :data:`ALPHA_STRONG` (a small sweep is not a failed
+reproduction). The full verdict names n and the bound: :func:`undecidable_verdict`."""
+
+
+def undecidable_verdict(n_nonzero: int, n_pairs: int, floor: float) -> str:
+    """``cannot be decided with n = 6 pairs (smallest attainable p 0.03)``.
+
+    Parameters
+    ----------
+    n_nonzero
+        Non-zero differences of the comparison (the exact test's n).
+    n_pairs
+        Matched pairs (zeros included; named when some pairs are ties).
+    floor
+        The smallest attainable two-sided p with ``n_nonzero`` differences
+        (:func:`analysis.stats.min_attainable_p`).
+    """
+    pairs = f"{n_nonzero} pairs" if n_nonzero == n_pairs else f"{n_nonzero} non-zero pairs"
+    return f"{CANNOT_DECIDE} with n = {pairs} (smallest attainable p {floor:.2g})"
+
+
+def is_undecidable(verdict: str) -> bool:
+    """Whether a verdict is one of :func:`undecidable_verdict`."""
+    return verdict.startswith(CANNOT_DECIDE)
+
 
 CASI_06, CASI_03, CA = "casi_06", "casi_03", "ca"
 #: The planners the claims are about, by role: the paper's three (S1.4).
@@ -146,6 +175,7 @@ def _comparison(
             "verdict": NOT_TESTABLE,
             "note": "no matched pairs for these planners",
         }
+    undecided: str | None = None
     sign = -1.0 if flipped else 1.0
     direction = str(row["direction"])
     direction = _FLIP.get(direction, direction) if flipped else direction
@@ -167,6 +197,8 @@ def _comparison(
                 f"; with {int(row['n_nonzero'])} non-zero pairs the smallest attainable p is "
                 f"{floor:.3g}: this sweep is too small to support the claim"
             )
+            # Not "not supported": no data of this size could support it (a smoke run).
+            undecided = undecidable_verdict(int(row["n_nonzero"]), int(row["n_matched"]), floor)
     return {
         **base,
         "observed": f"{planner_label(a)} {direction}"
@@ -178,7 +210,7 @@ def _comparison(
         "median_difference": sign * float(row["median_difference"]),
         "n_pairs": int(row["n_matched"]),
         "min_attainable_p": floor,
-        "verdict": SUPPORTED if ok else NOT_SUPPORTED,
+        "verdict": undecided if undecided is not None else SUPPORTED if ok else NOT_SUPPORTED,
         "note": note,
     }
 
@@ -294,17 +326,29 @@ def evaluate_claims(
             continue  # a claim about planners this sweep does not have
         for a, b, expected in comparisons:
             rows.append(_comparison(claim_id, claim, pooled, metric, cast[a], cast[b], expected))
+    # A claim is as weak as its weakest comparison: not testable, then not supported, then
+    # cannot be decided (the largest bound named), then supported.
     verdicts: dict[str, str] = {}
     for row in rows:
         claim_id = str(row["claim_id"])
         current = verdicts.get(claim_id, SUPPORTED)
-        if row["verdict"] == NOT_TESTABLE or current == NOT_TESTABLE:
+        verdict = str(row["verdict"])
+        if NOT_TESTABLE in (verdict, current):
             verdicts[claim_id] = NOT_TESTABLE
-        elif row["verdict"] == NOT_SUPPORTED:
+        elif NOT_SUPPORTED in (verdict, current):
             verdicts[claim_id] = NOT_SUPPORTED
+        elif is_undecidable(verdict) and (
+            not is_undecidable(current) or _bound(verdict) > _bound(current)
+        ):
+            verdicts[claim_id] = verdict
         else:
             verdicts[claim_id] = current
     return [ClaimCheck(**row, claim_verdict=verdicts[str(row["claim_id"])]) for row in rows]  # type: ignore[arg-type]
+
+
+def _bound(verdict: str) -> float:
+    """The smallest attainable p named by an :func:`undecidable_verdict`."""
+    return float(verdict.rsplit(" ", 1)[1].rstrip(")"))
 
 
 def claims_frame(checks: Sequence[ClaimCheck], note: str) -> pd.DataFrame:

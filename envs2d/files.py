@@ -12,7 +12,7 @@ from typing import Any
 
 import yaml
 
-from envs2d.behaviour import HumanBehaviour, load_behaviour
+from envs2d.behaviour import BehaviourError, HumanBehaviour, load_behaviour
 from envs2d.environment import Environment, load_environment
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -33,5 +33,22 @@ def load_environment_file(path: str | Path) -> Environment:
 
 
 def load_behaviour_file(path: str | Path) -> HumanBehaviour:
-    """Read and validate a behaviour file such as ``conf/human/indep.yaml`` (S1.3)."""
-    return load_behaviour(read_yaml(path), str(path))
+    """Read and validate a behaviour file such as ``conf/human/indep.yaml`` (S1.3).
+
+    Raises
+    ------
+    BehaviourError
+        Also when the behaviour's ``name`` is not the file's name (the name chooses the records'
+        folder, so a copied file must be renamed inside too).
+    """
+    behaviour = load_behaviour(read_yaml(path), str(path))
+    stem = Path(path).stem
+    if behaviour.name != stem:
+        raise BehaviourError(
+            str(path),
+            "name",
+            behaviour.name,
+            f"must equal the file name {stem!r}: the name chooses the records' folder; "
+            f"write name: {stem}",
+        )
+    return behaviour

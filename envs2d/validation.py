@@ -7,6 +7,7 @@ anything malformed before a simulation runs (S9).
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Collection, Mapping
 from typing import Any
@@ -38,6 +39,19 @@ class ConfigError(ValueError):
         # Picklable with its four arguments, so an error raised in a worker process reaches
         # the sweep intact (the default would call __init__ with the message alone).
         return (type(self), (self.source, self.key, self.value, self.reason))
+
+
+def closest(name: str, candidates: Collection[str]) -> str | None:
+    """The candidate closest to ``name`` (:func:`difflib.get_close_matches`), or None."""
+    found = difflib.get_close_matches(name, sorted(candidates), n=1, cutoff=0.6)
+    return found[0] if found else None
+
+
+def unknown_key_reason(name: str, allowed: Collection[str]) -> str:
+    """``unknown key (did you mean 'weight'? allowed: kind, weight)`` for a typo of a key."""
+    guess = closest(name, allowed)
+    hint = f"did you mean {guess!r}? " if guess is not None else ""
+    return f"unknown key ({hint}allowed: {', '.join(sorted(allowed))})"
 
 
 class Checker:
@@ -72,19 +86,20 @@ class Checker:
         required: Collection[str],
         optional: Collection[str] = (),
     ) -> None:
-        """Reject missing required keys and unknown keys of ``mapping``."""
+        """Reject unknown keys, then missing required keys, of ``mapping``.
+
+        Unknown keys are reported first: a misspelt required key (``weigth:``) is then named as
+        the unknown key it is, with the closest allowed key suggested, instead of as a missing
+        ``weight``.
+        """
         prefix = f"{key}." if key else ""
-        for name in required:
-            if name not in mapping:
-                raise self.fail(f"{prefix}{name}", None, "missing required key")
         allowed = set(required) | set(optional)
         for name in mapping:
             if name not in allowed:
-                raise self.fail(
-                    f"{prefix}{name}",
-                    mapping[name],
-                    f"unknown key (allowed: {', '.join(sorted(allowed))})",
-                )
+                raise self.fail(f"{prefix}{name}", mapping[name], unknown_key_reason(name, allowed))
+        for name in required:
+            if name not in mapping:
+                raise self.fail(f"{prefix}{name}", None, "missing required key")
 
     def string(self, value: object, key: str) -> str:
         """Return ``value`` if it is a non-empty string."""

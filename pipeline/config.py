@@ -26,7 +26,7 @@ from envs2d.behaviour import HumanBehaviour, load_behaviour
 from envs2d.dataset import DatasetParams
 from envs2d.environment import Environment, load_environment
 from envs2d.grid import Grid
-from envs2d.validation import Checker, ConfigError
+from envs2d.validation import Checker, ConfigError, unknown_key_reason
 from envs2d.world import WorldParams
 from pipeline.codegen import CodegenOptions
 from pipeline.ellipsoids import ReachabilityParams
@@ -407,7 +407,7 @@ def read_dataclass(cls: type[Any], mapping: Any, source: str, key: str) -> Any:
                 source,
                 f"{key}.{name}",
                 mapping[name],
-                f"unknown key (allowed: {', '.join(sorted(fields))})",
+                unknown_key_reason(name, fields),
             )
     kwargs: dict[str, Any] = {}
     for name, f in fields.items():
@@ -583,7 +583,13 @@ def build_settings(
     if isinstance(n_trials, bool) or not isinstance(n_trials, int) or n_trials < 1:
         raise SettingsError(top, "n_trials", n_trials, "expected a positive integer")
     if isinstance(trial, bool) or not isinstance(trial, int) or not 0 <= trial < n_trials:
-        raise SettingsError(top, "trial", trial, f"expected an integer in 0..{n_trials - 1}")
+        raise SettingsError(
+            top,
+            "trial",
+            trial,
+            f"expected an integer in 0..{n_trials - 1}, the trials of n_trials = {n_trials} "
+            "(a larger n_trials=N allows more)",
+        )
     seed = config.get("seed")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise SettingsError(top, "seed", seed, "expected a non-negative integer")
@@ -649,6 +655,12 @@ def build_settings(
         raise SettingsError(top, "results_dir", results_dir, "expected a folder name")
     if Path(results_dir).exists() and not Path(results_dir).is_dir():
         raise SettingsError(top, "results_dir", results_dir, "exists and is not a folder")
+    for source, name_key, name in (
+        (src["env"], "env.name", environment.name),
+        (src["human"], "human.name", behaviour.name),
+        (src["planner"], "planner.name", planner_config.name),
+    ):
+        _check_name_is_file_name(source, name_key, name)
     key = TrialKey(
         env=environment.name,
         human=behaviour.name,
@@ -673,6 +685,31 @@ def build_settings(
         fidelity=fidelity,
         codegen=codegen,
     )
+
+
+def file_choice(source: str, group: str) -> str | None:
+    """The choice of ``group`` named by a :func:`group_sources` source (``conf/human/X.yaml``)."""
+    found = re.search(rf"(?:^|/){group}/([^/]+)\.yaml", source)
+    return found.group(1) if found else None
+
+
+def _check_name_is_file_name(source: str, name_key: str, name: str) -> None:
+    """A config file's ``name:`` must equal its file name (``conf/human/lunge.yaml``: ``lunge``).
+
+    The name, not the file, chooses the records' folder (records.layout) and the resume check:
+    a copied file that kept the name it was copied from would write into, and be refused by,
+    the other behaviour's folder, with nothing pointing at ``name:``.
+    """
+    group = name_key.split(".", 1)[0]
+    choice = file_choice(source, group)
+    if choice is not None and name != choice:
+        raise SettingsError(
+            source,
+            name_key,
+            name,
+            f"must equal the file name {choice!r} (conf/{group}/{choice}.yaml): the name "
+            f"chooses the records' folder; write name: {choice}",
+        )
 
 
 #: Keys of other config blocks that a fidelity switch sets (a value there would be overwritten).

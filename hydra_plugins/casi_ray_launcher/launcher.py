@@ -14,10 +14,12 @@ times and then reported as a failed job; the other jobs go on. Interrupting the 
 the tasks of the batch that have not finished.
 """
 
+import ipaddress
 import logging
 import os
 import socket
-from collections.abc import Sequence
+import sys
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -34,6 +36,81 @@ log = logging.getLogger(__name__)
 SINGLE_THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
 #: Seconds to wait for the head's port to answer; `ray.init` itself retries for ever.
 CONNECT_TIMEOUT_S = 10.0
+
+
+#: Ray's switch between "this machine is 127.0.0.1" (``0``) and "this machine is its outward
+#: address" (the default on Linux). The driver and the head must agree, or the driver looks for
+#: its node at the other address and retries for 10 minutes.
+CLUSTER_SWITCH = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+#: The token file of Ray's token authentication (else ``~/.ray/auth_token``).
+TOKEN_PATH = "RAY_AUTH_TOKEN_PATH"
+_FALSE = ("0", "false", "no", "off")
+_LOOPBACK_NAMES = ("localhost", "localhost.localdomain", "ip6-localhost")
+
+
+def _is_loopback(host: str) -> bool:
+    host = host.strip("[]").lower()
+    if host in _LOOPBACK_NAMES:
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def redirect_problem(address: str, environ: Mapping[str, str], platform: str) -> str | None:
+    """Why ``ray.init(address=...)`` would hang redirected to another address, or None.
+
+    Ray names the driver's own node by ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER``: ``0`` makes it
+    127.0.0.1, anything else its outward address (the default on Linux; on macOS and Windows
+    the default is ``0``). A head started on 127.0.0.1 (the single-machine example of
+    docs/cluster.md) is only found by a driver that says ``0`` too; a driver that says ``0``
+    finds no node behind any other address. In either mismatch ``ray.init`` does not fail: it
+    retries for 10 minutes. Pure: the decision of :meth:`RayClusterLauncher._connect`.
+
+    Parameters
+    ----------
+    address : str
+        ``hydra.launcher.address`` (``HOST:PORT``, ``auto`` or ``ray://...``).
+    environ : Mapping
+        The driver's environment.
+    platform : str
+        ``sys.platform``.
+
+    Returns
+    -------
+    str or None
+        The refusal, naming the variable(s) to set, or None when nothing is wrong that can be
+        seen before connecting (``auto`` and ``ray://`` addresses are left to Ray).
+    """
+    token = environ.get(TOKEN_PATH)
+    if token and not Path(token).is_file():
+        return (
+            f"{TOKEN_PATH}={token} names no file: this shell cannot authenticate to the cluster "
+            f"(export the {TOKEN_PATH} the head was started with, docs/cluster.md)"
+        )
+    if address == "auto" or "://" in address or ":" not in address:
+        return None
+    host = address.rpartition(":")[0]
+    default = "0" if platform in ("darwin", "win32") else "1"
+    value = environ.get(CLUSTER_SWITCH)
+    local_only = (value if value is not None else default).strip().lower() in _FALSE
+    shown = f"{CLUSTER_SWITCH}={value}" if value is not None else f"{CLUSTER_SWITCH} unset"
+    if _is_loopback(host) and not local_only:
+        return (
+            f"hydra.launcher.address={address} is this machine's loopback, but {shown}: Ray would "
+            "take this machine for its outward address, find no node there and retry for 10 "
+            f"minutes. Export {CLUSTER_SWITCH}=0 in this shell too, as in the shell that started "
+            "the head (docs/cluster.md). No trial was started."
+        )
+    if not _is_loopback(host) and local_only:
+        return (
+            f"hydra.launcher.address={address} is not a loopback address, but {shown}: Ray would "
+            "take this machine for 127.0.0.1, find no node of that cluster there and retry for "
+            f"10 minutes. Unset {CLUSTER_SWITCH} in this shell (docs/cluster.md). No trial was "
+            "started."
+        )
+    return None
 
 
 def check_reachable(address: str, timeout: float = CONNECT_TIMEOUT_S) -> None:
@@ -139,6 +216,9 @@ class RayClusterLauncher(Launcher):
             env_vars = {**SINGLE_THREAD_ENV, **dict(self.runtime_env.get("env_vars", {}))}
             runtime_env = {**self.runtime_env, "env_vars": env_vars}
             log.info("connecting to the Ray cluster at %s", self.address)
+            problem = redirect_problem(self.address, os.environ, sys.platform)
+            if problem is not None:  # ray.init would retry for 10 minutes, not fail
+                raise ConnectionError(problem)
             check_reachable(self.address)
             ray.init(
                 address=self.address,
@@ -213,4 +293,4 @@ class RayClusterLauncher(Launcher):
         return value
 
 
-__all__ = ["RayClusterLauncher", "check_reachable", "execute_job"]
+__all__ = ["RayClusterLauncher", "check_reachable", "execute_job", "redirect_problem"]

@@ -4,14 +4,23 @@ from __future__ import annotations
 
 import pandas as pd
 
-from analysis.claims import NOT_SUPPORTED, NOT_TESTABLE, SUPPORTED, ClaimCheck, evaluate_claims
+from analysis.claims import (
+    NOT_SUPPORTED,
+    NOT_TESTABLE,
+    SUPPORTED,
+    ClaimCheck,
+    evaluate_claims,
+    is_undecidable,
+)
 from analysis.stats import min_attainable_p
 
 PLANNERS = ["casi_06", "casi_03", "ca"]
 
 
 def _pooled(
-    overrides: dict[tuple[str, str, str], tuple[float, float]], n_nonzero: int = 450
+    overrides: dict[tuple[str, str, str], tuple[float, float]],
+    n_nonzero: int = 450,
+    n_matched: int = 450,
 ) -> pd.DataFrame:
     """Pooled rows: (metric, a, b) -> (p, rank_biserial); default is the paper's result."""
     default = {
@@ -41,7 +50,7 @@ def _pooled(
                 "direction": direction,
                 "statistic": 1.0,
                 "median_difference": rb,
-                "n_matched": 450,
+                "n_matched": n_matched,
                 "n_nonzero": n_nonzero,
                 "min_attainable_p": min_attainable_p(n_nonzero),
                 "note": "",
@@ -134,3 +143,27 @@ def test_a_sweep_too_small_to_support_a_claim_says_so() -> None:
     # Large sweeps carry the bound too, without the warning.
     big = [c for c in evaluate_claims(_pooled({}), _trials(), PLANNERS) if c.claim_id == "b"]
     assert all(c.min_attainable_p < 1e-100 and "too small" not in c.note for c in big)
+
+
+def test_a_claim_its_pairs_cannot_decide_is_not_called_unsupported() -> None:
+    """Issue 17: n = 6 pairs (a smoke run) cannot reach p < 0.001; the verdict says that."""
+    checks = evaluate_claims(_pooled({}, n_nonzero=6, n_matched=6), _trials(), PLANNERS)
+    verdicts = _verdicts(checks)
+    for claim in "bcd":
+        assert verdicts[claim] == "cannot be decided with n = 6 pairs (smallest attainable p 0.031)"
+    # The null claim (e) and the count claim (a) are not about reaching p < 0.001.
+    assert verdicts["a"] == SUPPORTED and verdicts["e"] == SUPPORTED
+    # Ties are named: 6 non-zero differences among 40 pairs.
+    tied = evaluate_claims(_pooled({}, n_nonzero=6, n_matched=40), _trials(), PLANNERS)
+    assert _verdicts(tied)["c"].startswith("cannot be decided with n = 6 non-zero pairs")
+    # A wrong direction that could be decided stays "not supported", even beside undecidable
+    # comparisons of the same claim.
+    pooled = _pooled({("n_itr", "casi_06", "ca"): (1e-6, +0.8)}, n_nonzero=6, n_matched=6)
+    pooled.loc[pooled["planner_a"].eq("casi_06") & pooled["planner_b"].eq("ca"), "n_nonzero"] = 450
+    pooled.loc[
+        pooled["planner_a"].eq("casi_06") & pooled["planner_b"].eq("ca"), "min_attainable_p"
+    ] = min_attainable_p(450)
+    mixed = _verdicts(evaluate_claims(pooled, _trials(), PLANNERS))
+    assert mixed["b"] == NOT_SUPPORTED and is_undecidable(mixed["c"])
+    # Eleven pairs reach 2 / 2^11 < 0.001: decided again.
+    assert _verdicts(evaluate_claims(_pooled({}, 11, 11), _trials(), PLANNERS))["b"] == SUPPORTED

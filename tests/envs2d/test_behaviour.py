@@ -169,3 +169,26 @@ def test_bad_file_error_names_the_file(tmp_path: Path) -> None:
     path.write_text("name: typo\nlabel: T\nterms:\n  - {kind: trackng, weight: 1.0}\n")
     with pytest.raises(BehaviourError, match=r"typo\.yaml: terms\[0\]\.kind: unknown term kind"):
         load_behaviour_file(path)
+
+
+def test_a_typo_inside_a_term_is_named_as_an_unknown_key(tmp_path: Path) -> None:
+    """Issue 17: ``weigth:`` is an unknown key (with the closest key), not a missing ``weight``."""
+    path = tmp_path / "typo.yaml"
+    path.write_text("name: typo\nlabel: T\nterms:\n  - {kind: tracking, weigth: 1.0}\n")
+    with pytest.raises(BehaviourError) as info:
+        load_behaviour_file(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: terms[0].weigth: unknown key (did you mean 'weight'?")
+    assert "missing" not in message and "(got 1.0)" in message
+
+
+def test_a_name_that_is_not_the_file_name_is_refused(tmp_path: Path) -> None:
+    """A copied file that kept the old ``name:`` would write into the old behaviour's folder."""
+    path = tmp_path / "calm.yaml"
+    path.write_text(yaml.safe_dump({**VALID, "name": "to_robot"}))
+    with pytest.raises(BehaviourError) as info:
+        load_behaviour_file(path)
+    assert str(info.value) == (
+        f"{path}: name: must equal the file name 'calm': the name chooses the records' folder; "
+        "write name: calm (got 'to_robot')"
+    )

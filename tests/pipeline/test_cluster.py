@@ -17,11 +17,13 @@ import subprocess
 import sys
 import tempfile
 import time
+import types
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
+from hydra_plugins.casi_ray_launcher.launcher import RayClusterLauncher, redirect_problem
 from tests.pipeline.sweeping import TINY_KEYS, assert_all_ok, run_sweep, summary
 
 RAY_START_TIMEOUT_S = 120
@@ -191,3 +193,66 @@ def test_slurm_launcher_config_composes() -> None:
     assert launcher._target_.endswith("submitit_launcher.SlurmLauncher")
     assert (launcher.partition, launcher.cpus_per_task) == ("cpu", 1)
     assert any("OMP_NUM_THREADS=1" in line for line in launcher.setup)
+
+
+# ------------------------------------------------------ issue 17: refuse instead of hanging
+
+
+@pytest.mark.parametrize(
+    ("address", "environ", "platform", "named"),
+    [
+        # The docs' single-machine head on 127.0.0.1, the driver's shell without the switch.
+        ("127.0.0.1:6380", {}, "linux", "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER unset"),
+        ("localhost:6380", {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "1"}, "linux", "=1"),
+        ("[::1]:6380", {}, "linux", "Export RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0"),
+        # The switch set for a head that is elsewhere: the driver would call itself 127.0.0.1.
+        ("10.0.0.5:6379", {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}, "linux", "Unset"),
+        ("head:6379", {}, "darwin", "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER unset"),
+        # A token file that is not there.
+        ("auto", {"RAY_AUTH_TOKEN_PATH": "/nonexistent/token"}, "linux", "RAY_AUTH_TOKEN_PATH="),
+    ],
+)
+def test_a_driver_that_would_be_redirected_is_refused_naming_the_variable(
+    address: str, environ: dict[str, str], platform: str, named: str
+) -> None:
+    problem = redirect_problem(address, environ, platform)
+    assert problem is not None and named in problem, problem
+    assert "\n" not in problem and "docs/cluster.md" in problem
+
+
+@pytest.mark.parametrize(
+    ("address", "environ", "platform"),
+    [
+        ("127.0.0.1:6380", {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}, "linux"),
+        ("127.0.0.1:6380", {}, "darwin"),  # macOS: 127.0.0.1 is the default
+        ("10.0.0.5:6379", {}, "linux"),
+        ("10.0.0.5:6379", {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "1"}, "darwin"),
+        ("auto", {}, "linux"),
+        ("ray://head:10001", {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}, "linux"),
+    ],
+)
+def test_a_driver_that_agrees_with_its_head_is_let_through(
+    address: str, environ: dict[str, str], platform: str, tmp_path: Path
+) -> None:
+    token = tmp_path / "token"
+    token.write_text("x")
+    assert (
+        redirect_problem(address, {**environ, "RAY_AUTH_TOKEN_PATH": str(token)}, platform) is None
+    )
+
+
+def test_the_launcher_refuses_before_importing_ray_would_hang(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The refusal comes from the launcher's connect step itself, at once (no ray needed)."""
+    monkeypatch.delenv("RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER", raising=False)
+    monkeypatch.setattr(sys, "platform", "linux")
+    fake = types.ModuleType("ray")
+    fake.is_initialized = lambda: False  # type: ignore[attr-defined]
+    fake.init = lambda **_: pytest.fail("ray.init must not be reached")  # type: ignore[attr-defined]
+    monkeypatch.setitem(sys.modules, "ray", fake)
+    launcher = RayClusterLauncher(address="127.0.0.1:6380")
+    start = time.monotonic()
+    with pytest.raises(ConnectionError, match="RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"):
+        launcher.n_workers()
+    assert time.monotonic() - start < 10.0

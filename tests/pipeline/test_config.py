@@ -187,3 +187,35 @@ def test_every_numeric_setting_has_a_range() -> None:
     leaves = {k for g in groups for k in _numeric_leaves(plain[g], g)}
     missing = sorted(leaves - set(SETTING_RANGES) - checked_elsewhere)
     assert missing == []
+
+
+# ------------------------------------------------------ issue 17: guard rails for extending
+
+
+def test_a_config_files_name_must_be_its_file_name() -> None:
+    """``conf/human/calm.yaml`` copied from to_robot.yaml with ``name: to_robot`` is refused."""
+    plain = compose_plain(["human=to_robot"])
+    sources = group_sources({"human": "calm"})
+    with pytest.raises(SettingsError) as info:
+        build_settings(plain, sources)
+    message = str(info.value)
+    assert message.startswith("conf/human/calm.yaml (or a command-line override): human.name: ")
+    assert "must equal the file name 'calm'" in message and "(got 'to_robot')" in message
+    # The shipped files all agree with their names.
+    build_settings(compose_plain(["human=to_robot"]), group_sources({"human": "to_robot"}))
+
+
+def test_an_unknown_key_of_a_block_suggests_the_closest_key() -> None:
+    plain = compose_plain()
+    plain["loop"] = {**plain["loop"], "max_step": 5}
+    with pytest.raises(
+        SettingsError, match=r"loop\.max_step: unknown key \(did you mean 'max_steps'\?"
+    ):
+        build_settings(plain)
+
+
+def test_a_trial_out_of_range_names_n_trials() -> None:
+    with pytest.raises(
+        SettingsError, match=r"trial: expected an integer in 0\.\.29, .*n_trials = 30"
+    ):
+        build_settings(compose_plain(["trial=30"]))
