@@ -21,10 +21,44 @@ CONF_DIR = REPO_ROOT / "conf"
 """The default config directory."""
 
 
+class YamlSyntaxError(ValueError):
+    """A YAML file does not parse; the message is one line: ``FILE:LINE:COLUMN: problem``."""
+
+
+def yaml_error_line(error: yaml.YAMLError) -> str:
+    """``conf/human/x.yaml:5:5: YAML syntax error: expected ',' or '}', but got '{' (...)``.
+
+    One line instead of PyYAML's multi-line text (and Hydra's traceback around it): the file
+    (relative to the working directory when it lies below it), the 1-based line and column of
+    the problem, the problem and what the parser was doing.
+    """
+    mark = getattr(error, "problem_mark", None) or getattr(error, "context_mark", None)
+    problem = getattr(error, "problem", None) or str(error).splitlines()[0]
+    context = getattr(error, "context", None)
+    if mark is None:
+        return f"YAML syntax error: {problem}"
+    name = Path(mark.name)
+    try:
+        name = name.resolve().relative_to(Path.cwd().resolve())
+    except ValueError:
+        pass
+    where = f"{name}:{mark.line + 1}:{mark.column + 1}"
+    return f"{where}: YAML syntax error: {problem}" + (f" ({context})" if context else "")
+
+
 def read_yaml(path: str | Path) -> Any:
-    """Return the parsed content of the YAML file at ``path``."""
+    """Return the parsed content of the YAML file at ``path``.
+
+    Raises
+    ------
+    YamlSyntaxError
+        The file does not parse (one line naming file, line and column).
+    """
     with Path(path).open(encoding="utf-8") as stream:
-        return yaml.safe_load(stream)
+        try:
+            return yaml.safe_load(stream)
+        except yaml.YAMLError as error:
+            raise YamlSyntaxError(yaml_error_line(error)) from None
 
 
 def load_environment_file(path: str | Path) -> Environment:

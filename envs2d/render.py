@@ -29,9 +29,10 @@ from matplotlib.patches import Circle, Rectangle
 
 from envs2d.behaviour import HumanBehaviour
 from envs2d.environment import Environment
-from envs2d.files import CONF_DIR, load_behaviour_file, load_environment_file
+from envs2d.files import CONF_DIR, YamlSyntaxError, load_behaviour_file, load_environment_file
 from envs2d.grid import FloatArray, Grid
 from envs2d.mdp import ACTIONS, Policy, solve_policy
+from envs2d.validation import ConfigError
 from envs2d.world import World, WorldParams
 
 PAPER_ORDER = ("indep", "to_robot", "away_robot")
@@ -257,13 +258,17 @@ def main(argv: Sequence[str] | None = None) -> None:
     if not env_files:
         parser.error("give --env NAME (or FILE) or --all")
     human_files = human_files or sorted((args.conf / "human").glob("*.yaml"))
-    behaviours = sorted(
-        (load_behaviour_file(path) for path in human_files),
-        key=lambda b: PAPER_ORDER.index(b.name) if b.name in PAPER_ORDER else len(PAPER_ORDER),
-    )
+    try:
+        behaviours = sorted(
+            (load_behaviour_file(path) for path in human_files),
+            key=lambda b: PAPER_ORDER.index(b.name) if b.name in PAPER_ORDER else len(PAPER_ORDER),
+        )
+        environments = [load_environment_file(env_file) for env_file in env_files]
+    except (ConfigError, YamlSyntaxError) as error:  # one line, not a traceback
+        parser.exit(2, f"error: {error}\n")
     params = RenderParams(n_rollouts=args.rollouts, n_steps=args.steps, seed=args.seed)
-    for env_file in env_files:
-        written = render_environment(load_environment_file(env_file), behaviours, args.out, params)
+    for environment in environments:
+        written = render_environment(environment, behaviours, args.out, params)
         print(written)
 
 

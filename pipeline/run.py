@@ -26,12 +26,14 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
 
 import dataclasses  # noqa: E402
 import logging  # noqa: E402
+import re  # noqa: E402
 import sys  # noqa: E402
 from collections.abc import Callable, Mapping  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any, cast  # noqa: E402
 
 import hydra  # noqa: E402
+import yaml  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
 from hydra.errors import (  # noqa: E402
     HydraException,
@@ -43,7 +45,8 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from omegaconf.errors import OmegaConfBaseException  # noqa: E402
 
 import records  # noqa: E402
-from envs2d.validation import ConfigError  # noqa: E402
+from envs2d.files import CONF_DIR, YamlSyntaxError, yaml_error_line  # noqa: E402
+from envs2d.validation import ConfigError, closest  # noqa: E402
 from pipeline import chunks, lock  # noqa: E402
 from pipeline import record as rec  # noqa: E402
 from pipeline.config import TrialSettings, blame, build_settings, group_sources  # noqa: E402
@@ -188,6 +191,39 @@ def trial_line(result: Mapping[str, Any]) -> str:
     )
 
 
+def sweep_size(params: Mapping[str, Any]) -> int:
+    """Trials of an experiment's ``hydra.sweeper.params``: the product of its sweeps."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parsed = OverridesParser.create().parse_overrides([f"{k}={v}" for k, v in params.items()])
+    size = 1
+    for override in parsed:
+        size *= len(list(override.sweep_string_iterator())) if override.is_sweep_override() else 1
+    return size
+
+
+def single_experiment_warning(experiment: str, params: Mapping[str, Any] | None) -> str:
+    """The warning of ``python -m pipeline.run experiment=smoke`` (a sweep's file, no ``-m``)."""
+    size = f"its {sweep_size(params)} trials" if params else "its trials"
+    return (
+        f"warning: experiment={experiment} without -m runs ONE trial (the values on the command "
+        f"line, else the defaults of conf/config.yaml); to run {size}: "
+        f"python -m pipeline.run -m experiment={experiment}"
+    )
+
+
+def _experiment_warning() -> str | None:
+    """The warning when a single run chose an experiment file, else None."""
+    if not _single_run():
+        return None
+    experiment = HydraConfig.get().runtime.choices.get("experiment")
+    if not experiment:
+        return None
+    params = OmegaConf.select(cast(DictConfig, HydraConfig.get()), "sweeper.params", default=None)
+    plain = None if params is None else cast(dict[str, Any], OmegaConf.to_container(params))
+    return single_experiment_warning(str(experiment), plain)
+
+
 def _single_run() -> bool:
     """Whether this process runs one trial (``python -m pipeline.run ...`` without ``-m``)."""
     return HydraConfig.initialized() and HydraConfig.get().mode == RunMode.RUN
@@ -214,6 +250,9 @@ def main(cfg: DictConfig) -> dict[str, Any]:
         # Raised here, Hydra would first print "Error executing job with overrides: ...".
         print(f"error: {error}", file=sys.stderr, flush=True)
         raise SystemExit(EXIT_CONFIG) from None
+    warning = _experiment_warning()
+    if warning is not None:  # said before the trial (interruptible) and after it (seen)
+        print(warning, file=sys.stderr, flush=True)
     result = (
         run_single(settings, skip_done, overwrite)
         if _single_run()
@@ -222,6 +261,8 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     log.info("%s", result)
     if _single_run():
         print(trial_line(result), flush=True)
+        if warning is not None:
+            print(warning, file=sys.stderr, flush=True)
         if result["status"] not in (records.STATUS_OK, "skipped"):
             raise SystemExit(EXIT_FAILED)
     return result
@@ -253,7 +294,7 @@ def short_error(error: BaseException) -> str | None:
     str or None
         ``error: ...`` naming the file (or "command line"), the key and the value.
     """
-    if isinstance(error, ConfigError | lock.ResultsLocked | OverwriteRefused):
+    if isinstance(error, ConfigError | YamlSyntaxError | lock.ResultsLocked | OverwriteRefused):
         return f"error: {error}"
     # The sweeper's pre-flight error (its own text). Matched by name: Hydra's plugin discovery
     # imports the sweeper module itself, so its class is not the one an import here would see.
@@ -269,11 +310,93 @@ def short_error(error: BaseException) -> str | None:
         return f"error: command line: no config {missing!r}" + (
             f" (available: {options})" if options else ""
         )
+    syntax = _yaml_error(error)
+    if syntax is not None:  # a config file that does not parse, not the command line
+        return f"error: {yaml_error_line(syntax)}"
     if isinstance(error, HydraException | OmegaConfBaseException):
         cause = error.__cause__
         detail = f": {_first_line(cause)}" if cause is not None else ""
-        return f"error: command line: {_first_line(error).rstrip('.')}{detail}"
+        text = f"error: command line: {_first_line(error).rstrip('.')}{detail}"
+        found = _NOT_IN_CONFIG.search(str(error))
+        guess = suggest_key(found.group(1)) if found else None
+        return text + (f" (did you mean {guess!r}?)" if guess else "")
     return None
+
+
+#: Hydra's words for an override of a key that the config does not have.
+_NOT_IN_CONFIG = re.compile(r"Could not override '([^']+)'")
+
+
+def _yaml_error(error: BaseException) -> yaml.YAMLError | None:
+    """The YAML syntax error behind ``error`` (Hydra wraps it), or None."""
+    seen: set[int] = set()
+    current: BaseException | None = error
+    while current is not None and id(current) not in seen:
+        if isinstance(current, yaml.YAMLError):
+            return current
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return None
+
+
+def config_keys(node: Any, dotted: str) -> list[str] | None:
+    """The keys of the mapping at ``dotted`` in plain config data (None if there is none)."""
+    for part in [p for p in dotted.split(".") if p]:
+        if not isinstance(node, Mapping) or part not in node:
+            return None
+        node = node[part]
+    return [str(k) for k in node] if isinstance(node, Mapping) else None
+
+
+def closest_key(tree: Mapping[str, Any], key: str) -> str | None:
+    """The existing dotted key closest to ``key`` (``loop.max_step`` -> ``loop.max_steps``).
+
+    Walks ``key`` part by part; the first part that is not there is replaced by the closest key
+    at its level (:func:`envs2d.validation.closest`), and the walk goes on below it.
+
+    Parameters
+    ----------
+    tree : Mapping
+        The composed config as plain data (``hydra`` included).
+    key : str
+        The dotted key of an override, ``+``/``~`` prefixes removed.
+
+    Returns
+    -------
+    str or None
+        The suggestion, or None when no part has a close match (or nothing is wrong).
+    """
+    parts = key.lstrip("+~").split(".")
+    node: Any = tree
+    out: list[str] = []
+    changed = False
+    for part in parts:
+        if not isinstance(node, Mapping):
+            return None
+        if part not in node:
+            guess = closest(part, [str(k) for k in node])
+            if guess is None:
+                return None
+            part, changed = guess, True
+        out.append(part)
+        node = node[part]
+    return ".".join(out) if changed else None
+
+
+def suggest_key(key: str) -> str | None:
+    """:func:`closest_key` in the default config composed from ``conf/`` (None on any failure:
+    a suggestion must never hide the error it decorates)."""
+    from hydra import compose, initialize_config_dir
+    from hydra.core.global_hydra import GlobalHydra
+
+    try:
+        GlobalHydra.instance().clear()
+        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
+            cfg = compose(config_name="config", return_hydra_config=True)
+        tree = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=False))
+    except Exception:  # best effort, see the docstring
+        return None
+    return closest_key(tree, key)
 
 
 def cli(entry: Callable[[], Any] = main) -> int:

@@ -50,6 +50,10 @@ def assert_short_error(proc: subprocess.CompletedProcess[str], *named: str) -> l
         ("loop.max_steps=abc", ("command line: loop.max_steps", "'abc'")),
         ("env=nope", ("env/nope", "env1")),
         ("planner.omega_maxx=1", ("planner.omega_maxx", "not in struct")),
+        # Issue 17: a key the config does not have suggests the closest one.
+        ("planer=ca", ("'planer'", "(did you mean 'planner'?)")),
+        ("loop.max_step=5", ("'loop.max_step'", "(did you mean 'loop.max_steps'?)")),
+        ("trial=30", ("command line: trial:", "0..29", "n_trials = 30")),
         ("planner.omega_max=[1", ("cannot parse", "planner.omega_max=[1")),
     ],
 )
@@ -143,3 +147,30 @@ def test_progress_text() -> None:
     assert progress_text(30, 90, 60.0) == "30/90 (33%) in 1 min 00 s, ETA 2 min 00 s"
     assert progress_text(90, 90, 60.0) == "90/90 (100%) in 1 min 00 s"
     assert duration_text(3725) == "1 h 02 min"
+
+
+def test_a_yaml_syntax_error_is_one_line_with_file_line_and_column(tmp_path: Path) -> None:
+    """Issue 17: not PyYAML's traceback through Hydra (110 lines)."""
+    (tmp_path / "extra" / "human").mkdir(parents=True)
+    broken = tmp_path / "extra" / "human" / "broken.yaml"
+    broken.write_text("name: broken\nlabel: B\nterms:\n  - {kind: tracking, weight: 1.0\n")
+    proc = run_single(
+        "human=broken",
+        f"hydra.searchpath=[file://{tmp_path / 'extra'}]",
+        f"results_dir={tmp_path / 'r'}",
+        cwd=tmp_path,
+    )
+    (line,) = assert_short_error(proc, "YAML syntax error")
+    assert line.startswith("error: extra/human/broken.yaml:5:1: YAML syntax error: "), line
+
+
+def test_an_experiment_without_multirun_warns_that_it_runs_one_trial(tmp_path: Path) -> None:
+    proc = run_single("experiment=tiny", f"results_dir={tmp_path / 'r'}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    warning = (
+        "warning: experiment=tiny without -m runs ONE trial (the values on the command line, "
+        "else the defaults of conf/config.yaml); to run its 4 trials: "
+        "python -m pipeline.run -m experiment=tiny"
+    )
+    assert proc.stderr.count(warning) == 2, proc.stderr  # before the trial and after its line
+    assert len(list((tmp_path / "r").glob("**/record.json"))) == 1
