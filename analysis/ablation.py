@@ -158,8 +158,9 @@ def _attribution_markdown(attribution: pd.DataFrame, names: Sequence[str]) -> st
     itr = attribution[attribution["metric"] == "n_itr"]
     planners = order_planners(itr["planner"].unique())
     columns = [(env, planner) for env in ("env1", "env2", POOLED) for planner in planners]
+    away = human_label("away_robot")
     head = ["profile"] + [
-        f"{'all cells' if env == POOLED else env + ' H-Away-R'} {planner_label(planner)}"
+        f"{'all cells' if env == POOLED else f'{env} {away}'} {planner_label(planner)}"
         for env, planner in columns
     ]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -240,7 +241,7 @@ def _figure(attribution: pd.DataFrame, names: Sequence[str], path: Path) -> Path
         labels = [f"{n} (all switches)" if n == ORIGINAL else n for n in names]
         ax.set_yticks(np.arange(len(names)), labels)
         ax.invert_yaxis()
-        ax.set_title(f"{env} H-Away-R: change of mean #Itr against corrected")
+        ax.set_title(f"{env} {human_label('away_robot')}: change of mean #Itr against corrected")
         ax.set_xlabel("mean #Itr (profile) - mean #Itr (corrected), 30 paired trials")
         ax.grid(axis="x", alpha=0.3)
     handles, labels = axes[0].get_legend_handles_labels()

@@ -270,8 +270,13 @@ def _env_boundaries(conditions: Sequence[tuple[str, str]]) -> list[float]:
     return [i - 0.5 for i in range(1, len(conditions)) if conditions[i][0] != conditions[i - 1][0]]
 
 
-SHORT_HUMAN_LABELS: Mapping[str, str] = {"indep": "Indep", "to_robot": "To", "away_robot": "Away"}
-"""Tick labels of the behaviours (H-Indep-R, H-To-R, H-Away-R) under each env."""
+def short_human_label(name: str) -> str:
+    """A behaviour's tick label under each env: its label without the ``H-`` and ``-R`` of the
+    paper's naming (H-Indep-R -> Indep, H-Lunge-R -> Lunge); other labels as they are."""
+    label = human_label(name)
+    return label.removeprefix("H-").removesuffix("-R") or label
+
+
 ENV_LABEL_Y = -0.075
 """Axes-fraction height of the env names below the behaviour tick labels."""
 
@@ -280,7 +285,7 @@ def _condition_axis(ax: Axes, conditions: Sequence[tuple[str, str]]) -> None:
     """Behaviour tick labels, env names centred under their group, env separators."""
     ax.set_xticks(
         range(len(conditions)),
-        [SHORT_HUMAN_LABELS.get(h, h) for _, h in conditions],
+        [short_human_label(h) for _, h in conditions],
         fontsize=FONT_SIZE - 2,
     )
     ax.set_xlim(-0.6, len(conditions) - 0.4)
@@ -299,8 +304,14 @@ def _condition_axis(ax: Axes, conditions: Sequence[tuple[str, str]]) -> None:
         )
     for boundary in edges[1:-1]:
         ax.axvline(boundary, color="0.8", lw=0.8)
+    humans = order_humans({h for _, h in conditions})
+    keys = [f"{short_human_label(h)} = {human_label(h)}" for h in humans]
+    shortened = [
+        k for k, h in zip(keys, humans, strict=True) if short_human_label(h) != human_label(h)
+    ]
     ax.set_xlabel(
-        "behaviour (Indep = H-Indep-R, To = H-To-R, Away = H-Away-R) and env", labelpad=28
+        f"behaviour ({', '.join(shortened)}) and env" if shortened else "behaviour and env",
+        labelpad=28,
     )
 
 

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 import records
+from analysis import labels
 from records import MANIFEST_FILE, RECORD_FILE, TRAJECTORY_FILE, RecordError, TrialKey
 
 __all__ = [
@@ -99,6 +100,7 @@ class LoadedRecord(records.TrialRecord):
     def of(cls, record: records.TrialRecord, path: Path, **found: Any) -> LoadedRecord:
         """``record`` as found at ``path`` (plus ``contacts``, ``stored_in``, ...)."""
         values = {f.name: getattr(record, f.name) for f in fields(records.TrialRecord)}
+        labels.learn(record.config)  # the labels of tables and figures come from the records
         return cls(**values, path=path, **found)
 
 

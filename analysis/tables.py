@@ -19,23 +19,9 @@ import numpy as np
 import pandas as pd
 
 from analysis.collect import mean_and_se
+from analysis.labels import HUMAN_LABELS, PLANNER_LABELS, human_label, planner_label
 
 PAPER_ENVS = ("env1", "env2", "env3", "env4", "env5")
-HUMAN_LABELS: Mapping[str, str] = {
-    "indep": "H-Indep-R",
-    "to_robot": "H-To-R",
-    "away_robot": "H-Away-R",
-}
-PLANNER_LABELS: Mapping[str, str] = {
-    "casi_06": "CASI (0.6)",
-    "casi_03": "CASI (0.3)",
-    "ca": "CA",
-    # Beyond the paper (README): the noise-aware variants and the unconstrained baseline.
-    "casi_06_pn": "CASI (0.6) pn",
-    "casi_03_pn": "CASI (0.3) pn",
-    "ca_pn": "CA pn",
-    "none": "None",
-}
 TABLE_METRICS: Mapping[str, str] = {
     "n_itr": "#Itr",
     "n_safe_collisions": "#SafeColl",
@@ -93,16 +79,6 @@ def order_humans(names: Iterable[str]) -> list[str]:
 def order_planners(names: Iterable[str]) -> list[str]:
     """Planners: casi_06, casi_03, ca, the extensions' (:data:`PLANNER_LABELS`), others sorted."""
     return order_names(names, tuple(PLANNER_LABELS))
-
-
-def human_label(name: str) -> str:
-    """Paper label of a behaviour (its own name if not in the paper)."""
-    return HUMAN_LABELS.get(name, name)
-
-
-def planner_label(name: str) -> str:
-    """Paper label of a planner (its own name if not in the paper)."""
-    return PLANNER_LABELS.get(name, name)
 
 
 def condition_order(envs: Iterable[str], humans: Iterable[str]) -> list[tuple[str, str]]:
