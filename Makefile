@@ -20,12 +20,20 @@ export MPLBACKEND := Agg
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-14s\033[0m %s\n", $$1, $$2}'
 
+# Each step says what it does (the pinned set takes about 90 s to install, silently with
+# --quiet). The editable install filters one setuptools notice by its text: for a flat layout
+# it warns that folders named like a package may shadow it, which is this repository's layout
+# on purpose (the commands run from its root).
 $(STAMP): requirements.lock pyproject.toml
-	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install --quiet --upgrade pip
-	$(PY) -m pip install --quiet -r requirements.lock
-	$(PY) -m pip install --quiet --no-deps -e .
+	@test -x $(PY) || { echo "make venv: creating $(VENV) with $(PYTHON)"; $(PYTHON) -m venv $(VENV); }
+	@echo "make venv: upgrading pip"
+	@$(PY) -m pip install --quiet --upgrade pip
+	@echo "make venv: installing the pinned set of requirements.lock (about 90 s)"
+	@$(PY) -m pip install --quiet -r requirements.lock
+	@echo "make venv: installing this project in editable mode"
+	@PYTHONWARNINGS="ignore:Editable installation" $(PY) -m pip install --quiet --no-deps -e .
 	@touch $(STAMP)
+	@echo "make venv: $(VENV) is ready ($(PY))"
 
 .PHONY: venv
 venv: $(STAMP) ## Create .venv from the pinned set (requirements.lock)
@@ -114,7 +122,7 @@ report-stress: $(STAMP) ## Rebuild results/stress/report from its committed reco
 	$(PY) -m analysis.impacts $(RESULTS)/stress/records --out $(RESULTS)/stress/impacts > /dev/null
 
 .PHONY: noise-aware
-noise-aware: $(STAMP) ## Noise-aware ellipsoids: the *_pn planners on env1+env2 (540 trials), records and report (results/noise_aware/)
+noise-aware: $(STAMP) ## Noise-aware ellipsoids: the *_pn planners on env1, H-Indep-R and H-To-R (180 trials), records and report (results/noise_aware/)
 	$(PY) -m pipeline.run -m experiment=noise_aware results_dir=$(RESULTS)/noise_aware hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/noise_aware $(RESULTS)/noise_aware/records --force --margin $(CONTACT_MARGIN)
 	$(MAKE) --no-print-directory report-noise-aware

@@ -763,6 +763,16 @@ class TrialSweeper(BasicSweeper):
         return summary
 
 
+def written_line(written: int, total: int, elapsed_s: float) -> str:
+    """``progress: trials 2/4 (50%) in 10 s, ETA 10 s (records written while the batch runs)``.
+
+    The count comes from the records on disk; said after the ETA, not inside it ("ETA 1 min
+    20 s written" read as if the ETA were written).
+    """
+    text = progress_text(written, total, elapsed_s)
+    return f"progress: trials {text} (records written while the batch runs)"
+
+
 class _Progress(threading.Thread):
     """Logs how many of the pending trials have written their record, while the jobs run."""
 
@@ -791,7 +801,7 @@ class _Progress(threading.Thread):
             now = time.perf_counter()
             if written >= total or (written - reported < step and now - last < PROGRESS_EVERY_S):
                 continue
-            log.info("progress: trials %s written", progress_text(written, total, now - started))
+            log.info("%s", written_line(written, total, now - started))
             reported, last = written, now
 
     def stop(self) -> None:

@@ -136,3 +136,29 @@ def test_every_relative_link_of_the_readme_and_docs_exists() -> None:
             if not path.exists():
                 broken.append(f"{doc.relative_to(REPO)}: {target}")
     assert broken == []
+
+
+def test_pyproject_license_is_the_spdx_string_its_build_backend_supports() -> None:
+    """Issue 17: ``license = {text = ...}`` made every ``make venv`` print setuptools' 52-line
+    deprecation notice; the SPDX string needs setuptools >= 77 in the build requirements."""
+    import tomllib
+
+    project = tomllib.loads((REPO / "pyproject.toml").read_text())
+    assert project["project"]["license"] == "MIT"
+    (requirement,) = [r for r in project["build-system"]["requires"] if "setuptools" in r]
+    minimum = re.fullmatch(r"setuptools>=(\d+)", requirement)
+    assert minimum is not None and int(minimum.group(1)) >= 77, requirement
+
+
+def test_make_help_counts_the_trials_of_each_experiment_it_names() -> None:
+    """``make help`` said the noise-aware run was 540 trials on env1+env2 (it is 180 on env1)."""
+    from pipeline.run import sweep_size
+
+    help_text = (REPO / "Makefile").read_text()
+    for target, experiment in (("noise-aware", "noise_aware"), ("stress", "stress")):
+        line = next(x for x in help_text.splitlines() if x.startswith(f"{target}:"))
+        text = (REPO / "conf" / "experiment" / f"{experiment}.yaml").read_text()
+        import yaml
+
+        params = yaml.safe_load(text)["hydra"]["sweeper"]["params"]
+        assert f"({sweep_size(params)} trials)" in line, line

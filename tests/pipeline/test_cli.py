@@ -10,7 +10,7 @@ import pytest
 
 from envs2d.behaviour import BehaviourError
 from envs2d.validation import ConfigError
-from hydra_plugins.casi_sweeper.sweeper import finished_line
+from hydra_plugins.casi_sweeper.sweeper import finished_line, written_line
 from pipeline.config import COMMAND_LINE, SettingsError, blame, group_sources
 from pipeline.progress import duration_text, progress_text
 from tests.pipeline.sweeping import REPO, run_sweep, sweep_env
@@ -174,3 +174,11 @@ def test_an_experiment_without_multirun_warns_that_it_runs_one_trial(tmp_path: P
     )
     assert proc.stderr.count(warning) == 2, proc.stderr  # before the trial and after its line
     assert len(list((tmp_path / "r").glob("**/record.json"))) == 1
+
+
+def test_the_progress_line_of_records_written_reads_as_a_sentence() -> None:
+    """Issue 17: it read "ETA 1 min 20 s written"."""
+    line = written_line(2, 6, 40.0)
+    assert line == (
+        "progress: trials 2/6 (33%) in 40 s, ETA 1 min 20 s (records written while the batch runs)"
+    )
