@@ -76,6 +76,10 @@ TRIAL_COLUMNS = (
     "record_path",
 )
 
+NLP_COLUMN = "nlp_evaluation"
+"""Column of the trials table: ``compiled``, ``interpreted`` or ``mixed`` (the record's ``nlp``,
+docs/records.md); present only when some record has it. PlanTime depends on it."""
+
 
 @dataclass(frozen=True)
 class Duplicate:
@@ -373,6 +377,7 @@ def _row(record: LoadedRecord, n_files: int, root: Path) -> dict[str, Any]:
         "n_record_files": n_files,
         "record_path": relative_path(record.path, root),
         "wall_time_s": record.provenance.wall_time_s,
+        NLP_COLUMN: None if record.nlp is None else record.nlp.kind,
     }
     if summary is not None:
         row.update(
@@ -420,7 +425,10 @@ def trials_frame(collection: Collection) -> pd.DataFrame:
                 "n_record_files": 0,
             }
         )
-    frame = pd.DataFrame(rows, columns=list(TRIAL_COLUMNS))
+    # How the NLP was evaluated is a column only when some record says (records written before
+    # the field existed have none: their tables stay as they were).
+    has_nlp = any(row.get(NLP_COLUMN) is not None for row in rows)
+    frame = pd.DataFrame(rows, columns=[*TRIAL_COLUMNS, *([NLP_COLUMN] if has_nlp else [])])
     numeric = [
         "n_itr",
         "n_collisions",

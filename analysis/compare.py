@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from analysis.collect import KEY_COLUMNS, InputError, gather, ok_trials, trials_frame
+from analysis.collect import KEY_COLUMNS, NLP_COLUMN, InputError, gather, ok_trials, trials_frame
 from analysis.stats import signed_rank_test
 from analysis.tables import human_label, order_envs, order_humans, order_planners, planner_label
 
@@ -42,7 +42,15 @@ METRICS = {
 #: The "cell" label of a planner's row pooled over all its cells.
 POOLED = "all"
 
-__all__ = ["METRICS", "POOLED", "compare_markdown", "compare_runs", "load_run", "main"]
+__all__ = [
+    "METRICS",
+    "POOLED",
+    "compare_markdown",
+    "compare_runs",
+    "evaluation_mismatch",
+    "load_run",
+    "main",
+]
 
 
 def load_run(path: Path) -> pd.DataFrame:
@@ -66,6 +74,34 @@ def load_run(path: Path) -> pd.DataFrame:
     if trials.empty:
         raise InputError(f"{path}: no ok trial")
     return trials
+
+
+def evaluation_mismatch(a: pd.DataFrame, b: pd.DataFrame) -> str | None:
+    """A warning when PlanTime would pair compiled with interpreted solves, else None.
+
+    An interpreted solve gives the same plan as a compiled one but takes several times its
+    PlanTime (:mod:`pipeline.codegen`), so a PlanTime difference between such pairs measures
+    the evaluation, not the method. Known only for runs whose records say how they solved
+    (:data:`analysis.collect.NLP_COLUMN`).
+    """
+    if NLP_COLUMN not in a or NLP_COLUMN not in b:
+        return None
+    keys = list(KEY_COLUMNS)
+    merged = a[[*keys, NLP_COLUMN]].merge(b[[*keys, NLP_COLUMN]], on=keys, suffixes=("_a", "_b"))
+    merged = merged.dropna(subset=[f"{NLP_COLUMN}_a", f"{NLP_COLUMN}_b"])
+    differ = merged[merged[f"{NLP_COLUMN}_a"] != merged[f"{NLP_COLUMN}_b"]]
+    if differ.empty:
+        return None
+    kinds = ", ".join(
+        f"{n} {x} in A vs {y} in B"
+        for (x, y), n in differ.groupby([f"{NLP_COLUMN}_a", f"{NLP_COLUMN}_b"]).size().items()
+    )
+    return (
+        f"warning: PlanTime pairs {len(differ)} of {len(merged)} trials whose NLP was evaluated "
+        f"differently ({kinds}): an interpreted solve takes several times a compiled one's "
+        "PlanTime, so those differences measure the evaluation, not the method (records' nlp, "
+        "docs/records.md)"
+    )
 
 
 def _pairs(a: pd.DataFrame, b: pd.DataFrame, metric: str) -> pd.DataFrame:
@@ -176,6 +212,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     # By default every metric both runs have; a metric asked for by name must be there.
     metrics = args.metric or shared_metrics(a, b, METRICS)
+    mismatch = evaluation_mismatch(a, b) if "plan_time_mean" in metrics else None
+    if mismatch is not None:
+        print(mismatch, file=sys.stderr)
     table = compare_runs(a, b, metrics)
     if table.empty or int(table["n_pairs"].max()) == 0:
         print(f"error: {args.run_a} and {args.run_b} have no trial in common", file=sys.stderr)

@@ -220,6 +220,8 @@ class FunctionLibrary:
         directory = options.resolved_cache_dir()
         self.path = None if self.key is None else directory / f"{self.key}{LIBRARY_SUFFIX}"
         self._attempted = False
+        self.background: subprocess.Popen[bytes] | None = None
+        """The detached compiler this process started, if any (it outlives the process)."""
         if options.enabled and self.key is None:
             _warn_once(
                 f"no C compiler {options.compiler!r} found: the planner's NLP is interpreted "
@@ -306,7 +308,7 @@ class FunctionLibrary:
             ]
             # Detached: it outlives a short run; both locks go with it (inherited fds).
             assert slot is not None
-            subprocess.Popen(
+            self.background = subprocess.Popen(
                 command,
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL,
@@ -319,6 +321,26 @@ class FunctionLibrary:
             os.close(lock)
             if slot is not None:
                 os.close(slot)
+
+    def building(self) -> int | None:
+        """The pid of the background compiler this process started, while it still runs."""
+        if self.background is None or self.background.poll() is not None:
+            return None
+        return self.background.pid
+
+    def interpreted_reason(self) -> str:
+        """Why the NLP is interpreted now (for the trial line and the record)."""
+        if self.path is None:
+            return f"no C compiler {self.options.compiler!r}"
+        if self.path.is_file():
+            return "the compiled NLP appeared during the trial"
+        pid = self.building()
+        if pid is not None:
+            return (
+                f"compiled NLP not in the cache {self.path.parent}; a background compiler "
+                f"(pid {pid}) is still building it"
+            )
+        return f"compiled NLP not in the cache {self.path.parent} (its build is pending)"
 
     def external(self, name: str) -> ca.Function:
         """The compiled function ``name`` (call only once :meth:`ready` is True)."""

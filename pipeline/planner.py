@@ -264,6 +264,9 @@ class PlanResult:
     violated: tuple[str, ...]
     max_violation: float
     objective: float = float("nan")
+    compiled: bool = False
+    """The NLP of this solve was evaluated from the compiled library (speed only: compiled and
+    interpreted solves are bit-identical, their PlanTime is not)."""
 
 
 @dataclass(frozen=True)
@@ -491,6 +494,7 @@ class Planner:
         )
         self.compiled = False
         """The NLP is evaluated from the compiled library (:mod:`pipeline.codegen`)."""
+        self._codegen_enabled = codegen is not None and codegen.enabled
         self._library: FunctionLibrary | None = None
         if codegen is not None and codegen.enabled:
             self._library = FunctionLibrary(self.compilable_functions(), codegen)
@@ -498,6 +502,16 @@ class Planner:
         self.build_time = time.perf_counter() - started
 
     # ------------------------------------------------------------------ compiled evaluation
+
+    def interpreted_reason(self) -> str:
+        """Why this planner's NLP is interpreted (``""`` when it is compiled)."""
+        if self.compiled:
+            return ""
+        if self._library is None:
+            if not self._codegen_enabled:
+                return "codegen.mode=off"
+            return "its compiled library could not be loaded"
+        return self._library.interpreted_reason()
 
     def compilable_functions(self) -> list[ca.Function]:
         """What a compiled library holds: the NLP, every derivative IPOPT calls, our own."""
@@ -832,6 +846,7 @@ class Planner:
             violated=violated,
             max_violation=max_violation,
             objective=float(self._objective_function(x, parameters)),
+            compiled=self.compiled,
         )
 
     def violations_at(

@@ -65,6 +65,7 @@ def ok_record(settings: TrialSettings, outcome: TrialOutcome) -> records.TrialRe
         gp=outcome.gp,
         steps=outcome.steps,
         summary=outcome.summary,
+        nlp=outcome.nlp,
     )
 
 

@@ -120,6 +120,8 @@ def run_one(settings: TrialSettings, skip_done: bool = True) -> dict[str, Any]:
     out: dict[str, Any] = {"status": record.status, "dir": str(directory)}
     if record.summary is not None:
         out.update(dataclasses.asdict(record.summary))
+    if record.nlp is not None:
+        out["nlp"] = dataclasses.asdict(record.nlp)
     elif record.error is not None:
         out["error"] = record.error.message
     return out
@@ -187,8 +189,22 @@ def trial_line(result: Mapping[str, Any]) -> str:
     return (
         f"{path}: ok, #Itr {n_itr} ({reached}), {n} collision{'' if n == 1 else 's'} "
         f"({result['n_safe_collisions']} safe, {result['n_unsafe_collisions']} unsafe), "
-        f"PlanTime {result['plan_time_mean']:.3g} s"
+        f"PlanTime {result['plan_time_mean']:.3g} s{interpreted_text(result.get('nlp'))}"
     )
+
+
+def interpreted_text(nlp: Mapping[str, Any] | None) -> str:
+    """``" (NLP interpreted in 12 of 12 solves: ...)"`` after the PlanTime, or ``""``.
+
+    An interpreted solve's PlanTime is several times a compiled one's (same numbers otherwise),
+    so the line says so, with the reason (a background compiler still running after the
+    command returns included).
+    """
+    if not nlp or not nlp["interpreted_steps"]:
+        return ""
+    total = nlp["interpreted_steps"] + nlp["compiled_steps"]
+    reason = f": {nlp['reason']}" if nlp.get("reason") else ""
+    return f" (NLP interpreted in {nlp['interpreted_steps']} of {total} solves{reason})"
 
 
 def sweep_size(params: Mapping[str, Any]) -> int:

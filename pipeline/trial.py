@@ -57,6 +57,8 @@ class TrialOutcome:
     trajectory: records.Trajectory
     started_at: str
     finished_at: str
+    nlp: records.NlpEvaluation | None = None
+    """How the NLP was evaluated, step by step (speed only)."""
 
 
 #: Built planners of this process, by the text of their spec (specs hold dicts: unhashable).
@@ -223,6 +225,9 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
     warm_guess: np.ndarray | None = None  # None: the human-free QP (S6.1)
 
     steps: list[records.Step] = []
+    solves = {True: 0, False: 0}  # compiled -> solves (PlanTime depends on it, S6.1)
+    reasons: list[str] = []
+    last_planner: Planner | None = None
     arrays: dict[str, list[np.ndarray]] = {k: [] for k in TRAJECTORY_KEYS}
     time_axis: np.ndarray | None = None
     reached = False
@@ -251,6 +256,10 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
         result = step_planner.solve(
             p_r, v_r, p_h, step_planner.gp.pack(posterior), initial_guess=warm_guess
         )
+        solves[result.compiled] += 1
+        last_planner = step_planner
+        if not result.compiled:
+            reasons.append(step_planner.interpreted_reason())
         control, plan_status = receding.step(result)
         if settings.planner.solver.warm_start:  # S6.1 option
             warm_guess = receding.shifted().ravel()
@@ -353,6 +362,11 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
         dataset_sha256=dataset_digest(data.inputs, data.outputs),
         initial_inputs=_array(data.inputs),
     )
+    # The reason of the last interpreted solve: the state the trial ended in (a background
+    # build still running, or finished during the trial).
+    reason = reasons[-1] if reasons else ""
+    if reasons and last_planner is not None and not last_planner.compiled:
+        reason = last_planner.interpreted_reason()
     return TrialOutcome(
         seed=seed,
         gp=gp_record,
@@ -361,6 +375,9 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
         trajectory=sub_steps,
         started_at=started_at,
         finished_at=utc_now(),
+        nlp=records.NlpEvaluation(
+            compiled_steps=solves[True], interpreted_steps=solves[False], reason=reason
+        ),
     )
 
 

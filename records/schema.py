@@ -244,6 +244,31 @@ class Summary:
 
 
 @dataclass(frozen=True)
+class NlpEvaluation:
+    """How a trial's planner evaluated its NLP (docs/records.md): speed only, never the numbers.
+
+    Compiled and interpreted solves are bit-identical, but an interpreted solve takes several
+    times the PlanTime of a compiled one, so PlanTime is comparable only between trials that
+    solved alike (``analysis.compare`` warns otherwise).
+    """
+
+    compiled_steps: int
+    """Solves evaluated from the compiled library (:mod:`pipeline.codegen`)."""
+    interpreted_steps: int
+    """Solves evaluated by CasADi's interpreter."""
+    reason: str = ""
+    """Why some solves were interpreted (``codegen.mode=off``, no C compiler, the library not yet
+    in the cache and a background compiler building it); empty when all were compiled."""
+
+    @property
+    def kind(self) -> str:
+        """``compiled``, ``interpreted`` or ``mixed``."""
+        if self.interpreted_steps == 0:
+            return "compiled"
+        return "interpreted" if self.compiled_steps == 0 else "mixed"
+
+
+@dataclass(frozen=True)
 class TrialRecord:
     """One trial's ``record.json``.
 
@@ -268,6 +293,8 @@ class TrialRecord:
     gp: GPRecord | None = None
     steps: tuple[Step, ...] = ()
     summary: Summary | None = None
+    nlp: NlpEvaluation | None = None
+    """How the NLP was evaluated (None in records written before the field existed)."""
 
     @property
     def ok(self) -> bool:

@@ -177,6 +177,8 @@ class JobOutcome:
     status: str
     """``ok``, ``failed`` or ``skipped`` (the job found the trial done)."""
     error: str | None = None
+    interpreted: bool = False
+    """Some of the trial's solves evaluated the NLP interpreted (its PlanTime is slower)."""
 
 
 class _SearchPathGlobLoader:
@@ -547,7 +549,9 @@ class TrialSweeper(BasicSweeper):
             for p, result in zip(chunk, per_trial, strict=True):
                 status = result.get("status")
                 if status in (records.STATUS_OK, "skipped"):
-                    outcomes.append(JobOutcome(p, str(status)))
+                    nlp = result.get("nlp") or {}
+                    interpreted = bool(nlp.get("interpreted_steps"))
+                    outcomes.append(JobOutcome(p, str(status), interpreted=interpreted))
                 else:
                     outcomes.append(JobOutcome(p, records.STATUS_FAILED, str(result.get("error"))))
         # The JobReturns (each holding a full composed config) are dropped here: kept for
@@ -692,7 +696,7 @@ class TrialSweeper(BasicSweeper):
         self._n_jobs = 0
         # max_batch_size: trials per launch (a progress line after each); default: all at once.
         batch_size = self.max_batch_size or max(len(pending), 1)
-        n_ok = n_failed = n_skipped = 0
+        n_ok = n_failed = n_skipped = n_interpreted = 0
         failures: list[dict[str, Any]] = []
         run_started = time.perf_counter()
         progress = _Progress(pending)
@@ -700,6 +704,7 @@ class TrialSweeper(BasicSweeper):
         try:
             for start in range(0, len(pending), batch_size):
                 for outcome in self._launch(pending[start : start + batch_size], workers):
+                    n_interpreted += outcome.interpreted
                     if outcome.status == records.STATUS_OK:
                         n_ok += 1
                     elif outcome.status == "skipped":
@@ -716,10 +721,7 @@ class TrialSweeper(BasicSweeper):
                 done = min(start + batch_size, len(pending))
                 elapsed = time.perf_counter() - run_started
                 log.info(
-                    "progress: trials %s (%d ok, %d failed)",
-                    progress_text(done, len(pending), elapsed),
-                    n_ok,
-                    n_failed,
+                    "%s", batch_line(done, len(pending), elapsed, n_ok, n_failed, n_interpreted)
                 )
         finally:
             progress.stop()
@@ -761,6 +763,21 @@ class TrialSweeper(BasicSweeper):
                 len(failures),
             )
         return summary
+
+
+def batch_line(
+    done: int, total: int, elapsed_s: float, n_ok: int, n_failed: int, n_interpreted: int = 0
+) -> str:
+    """``progress: trials 4/4 (100%) in 9 s (4 ok, 0 failed, 4 solved interpreted)``.
+
+    Trials that solved (some of) their NLPs interpreted are counted: their PlanTime is several
+    times a compiled solve's (each record's ``nlp`` says why, docs/records.md).
+    """
+    interpreted = f", {n_interpreted} solved interpreted" if n_interpreted else ""
+    return (
+        f"progress: trials {progress_text(done, total, elapsed_s)} "
+        f"({n_ok} ok, {n_failed} failed{interpreted})"
+    )
 
 
 def written_line(written: int, total: int, elapsed_s: float) -> str:

@@ -109,3 +109,32 @@ def test_ablation_report_attributes_a_planted_effect(tmp_path: Path) -> None:
     report = ablation.write_report(tmp_path / "report", tables, sources, ["env1", "env2"])
     text = report.read_text()
     assert "switch_a" in text and (tmp_path / "report" / "fig_ablation.png").is_file()
+
+
+def test_compare_warns_when_it_pairs_plantime_across_compiled_and_interpreted() -> None:
+    """Issue 17: 0.118 s interpreted against 0.020 s compiled is not a difference of method."""
+    a, b = _trials({}), _trials({})
+    assert compare.evaluation_mismatch(a, b) is None  # tables without the column: unknown
+    a["nlp_evaluation"], b["nlp_evaluation"] = "compiled", "compiled"
+    assert compare.evaluation_mismatch(a, b) is None
+    b.loc[b.index[:5], "nlp_evaluation"] = "interpreted"
+    warning = compare.evaluation_mismatch(a, b)
+    assert warning is not None and warning.startswith("warning: PlanTime pairs 5 of 48 trials")
+    assert "5 compiled in A vs interpreted in B" in warning
+
+
+def test_the_records_nlp_reaches_the_trials_table(tmp_path: Path) -> None:
+    import json
+
+    from analysis.collect import NLP_COLUMN, gather, trials_frame
+
+    keys = synthetic.all_keys(envs=["env1"], humans=["indep"], planners=["ca"], n_trials=3)
+    synthetic.write_sweep(tmp_path / "old", keys)
+    assert NLP_COLUMN not in trials_frame(gather(tmp_path / "old"))  # older records: unchanged
+    synthetic.write_sweep(tmp_path / "new", keys)
+    for i, path in enumerate(sorted((tmp_path / "new").glob("**/record.json"))):
+        record = json.loads(path.read_text())
+        record["nlp"] = {"compiled_steps": i, "interpreted_steps": 1 if i < 2 else 0}
+        path.write_text(json.dumps(record))
+    frame = trials_frame(gather(tmp_path / "new"))
+    assert list(frame[NLP_COLUMN]) == ["interpreted", "mixed", "compiled"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -10,9 +11,10 @@ import pytest
 
 from envs2d.behaviour import BehaviourError
 from envs2d.validation import ConfigError
-from hydra_plugins.casi_sweeper.sweeper import finished_line, written_line
+from hydra_plugins.casi_sweeper.sweeper import batch_line, finished_line, written_line
 from pipeline.config import COMMAND_LINE, SettingsError, blame, group_sources
 from pipeline.progress import duration_text, progress_text
+from pipeline.run import interpreted_text
 from tests.pipeline.sweeping import REPO, run_sweep, sweep_env
 
 TIMEOUT_S = 240
@@ -173,7 +175,36 @@ def test_an_experiment_without_multirun_warns_that_it_runs_one_trial(tmp_path: P
         "python -m pipeline.run -m experiment=tiny"
     )
     assert proc.stderr.count(warning) == 2, proc.stderr  # before the trial and after its line
-    assert len(list((tmp_path / "r").glob("**/record.json"))) == 1
+    (path,) = (tmp_path / "r").glob("**/record.json")
+    # Issue 17: an interpreted solve (the tests run with CASI_NLP_CODEGEN=off) says so, in the
+    # trial line and in the record.
+    assert "PlanTime" in proc.stdout
+    assert "(NLP interpreted in 3 of 3 solves: codegen.mode=off)" in proc.stdout, proc.stdout
+    nlp = json.loads(path.read_text())["nlp"]
+    assert nlp == {"compiled_steps": 0, "interpreted_steps": 3, "reason": "codegen.mode=off"}
+
+
+def test_interpreted_solves_and_a_running_compiler_reach_the_trial_line() -> None:
+    assert (
+        interpreted_text(None) == ""
+        and interpreted_text({"compiled_steps": 5, "interpreted_steps": 0, "reason": ""}) == ""
+    )
+    text = interpreted_text(
+        {
+            "compiled_steps": 2,
+            "interpreted_steps": 9,
+            "reason": "compiled NLP not in the cache C; a background compiler (pid 7) is still "
+            "building it",
+        }
+    )
+    assert text == (
+        " (NLP interpreted in 9 of 11 solves: compiled NLP not in the cache C; a background "
+        "compiler (pid 7) is still building it)"
+    )
+    assert batch_line(4, 4, 9.0, 4, 0, 3) == (
+        "progress: trials 4/4 (100%) in 9 s (4 ok, 0 failed, 3 solved interpreted)"
+    )
+    assert batch_line(4, 4, 9.0, 4, 0) == "progress: trials 4/4 (100%) in 9 s (4 ok, 0 failed)"
 
 
 def test_the_progress_line_of_records_written_reads_as_a_sentence() -> None:

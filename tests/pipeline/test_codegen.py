@@ -285,3 +285,32 @@ def test_a_bad_codegen_mode_is_rejected_before_anything_runs() -> None:
         build_settings(compose_plain(["codegen.mode=fast"]))
     message = str(error.value)
     assert "codegen.mode" in message and "fast" in message
+
+
+# ---------------------------------------------- issue 17: interpreted solves say so, and why
+
+
+@needs_compiler
+def test_a_background_compiler_still_running_is_named_with_its_pid(tmp_path: Path) -> None:
+    options = CodegenOptions(mode="auto", cache_dir=str(tmp_path), flags=TEST_FLAGS)
+    library = FunctionLibrary([_square()], options)
+    assert "its build is pending" in library.interpreted_reason()
+    assert not library.ready()  # starts the detached compiler
+    pid = library.building()
+    if pid is not None:  # it may already have finished on a fast machine
+        assert f"a background compiler (pid {pid}) is still building it" in (
+            library.interpreted_reason()
+        )
+    _wait_until_ready(library)
+    assert library.interpreted_reason() == "the compiled NLP appeared during the trial"
+    assert library.background is not None
+    library.background.wait(timeout=BACKGROUND_TIMEOUT_S)  # it exits just after the rename
+    assert library.building() is None
+
+
+def test_a_planner_says_why_it_solves_interpreted(tmp_path: Path) -> None:
+    off = Planner(_spec("ca"))
+    result = off.solve(ROBOT_START, np.zeros(2), HUMAN_START, off.gp.pack(_posterior()))
+    assert not result.compiled and off.interpreted_reason() == "codegen.mode=off"
+    missing = Planner(_spec("ca"), _options(tmp_path, compiler=str(tmp_path / "no-such-cc")))
+    assert missing.interpreted_reason() == f"no C compiler {str(tmp_path / 'no-such-cc')!r}"
