@@ -15,6 +15,7 @@ behaviour: the box, the obstacle, the policy's move in every cell, the goal, the
 from __future__ import annotations
 
 import argparse
+import textwrap
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -146,7 +147,7 @@ def render_environment(
     grid = Grid(world_params.grid)
     policy = solve_policy(grid, environment, world_params.mdp)
     size = params.panel_size
-    fig, axes = plt.subplots(1, len(behaviours), figsize=(size * len(behaviours), size + 1.2))
+    fig, axes = plt.subplots(1, len(behaviours), figsize=(size * len(behaviours), size + 0.8))
     axes_list = np.atleast_1d(axes)
     seeds = np.random.SeedSequence(params.seed).spawn(len(behaviours) * params.n_rollouts)
     for b, (ax, behaviour) in enumerate(zip(axes_list, behaviours, strict=True)):
@@ -179,17 +180,32 @@ def render_environment(
                 label="end of a rollout" if r == 0 else None,
             )
         ax.set_title(f"{environment.name}: {behaviour.label} ({behaviour.name})")
-    # One legend for all panels, below them, where it covers no data.
+    # One legend for all panels, below them, where it covers no data; as many columns as the
+    # figure's width holds (about 1.9 inches per entry).
     handles, labels = axes_list[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="lower center", ncols=min(len(labels), 7), frameon=False)
-    fig.suptitle(
+    columns = max(1, min(len(labels), int(size * len(behaviours) / 1.9)))
+    fig.legend(
+        handles,
+        labels,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.01),
+        ncols=columns,
+        frameon=False,
+    )
+    title = (
         f"{params.n_rollouts} rollouts x {params.n_steps} s per behaviour next to the parked "
         "robot; arrows: MDP policy"
     )
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    wrapped = textwrap.fill(title, width=max(30, int(size * len(behaviours) * 11)))
+    fig.suptitle(wrapped)
+    # Room for the title's lines above the panels (0.25 inch a line, 0.15 inch of margin).
+    lines = wrapped.count("\n") + 1
+    fig.tight_layout(rect=(0, 0, 1, 1 - (0.25 * lines + 0.15) / fig.get_figheight()))
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{environment.name}.png"
-    fig.savefig(path, dpi=params.dpi)
+    # The legend hangs below the panels: the saved area grows to hold it and the title, so
+    # that neither is cropped however few panels there are (one panel is narrower than both).
+    fig.savefig(path, dpi=params.dpi, bbox_inches="tight")
     plt.close(fig)
     return path
 

@@ -77,3 +77,30 @@ def test_rollouts_never_take_the_robots_colour_and_their_ends_are_on_top(tmp_pat
     assert all(end.get_zorder() > top for end in ends)
     # The legend sits below the panels (a figure legend), not over the data.
     assert ax.get_legend() is None and len(fig.legends) == 1
+
+
+def test_a_single_panel_crops_neither_its_title_nor_its_legend(tmp_path: Path) -> None:
+    """Issue 17: ``--env env2 --human indep`` (the README's example) cut both at the sides.
+
+    Nothing is cropped iff no artist reaches the image's border: every border pixel is the
+    white background.
+    """
+    import matplotlib.image
+
+    main(["--env", "env2", "--human", "indep", "--out", str(tmp_path), "--steps", "3"])
+    image = matplotlib.image.imread(tmp_path / "env2.png")[..., :3]
+    border = [image[0], image[-1], image[:, 0], image[:, -1]]
+    assert all((edge > 0.99).all() for edge in border)
+    assert image.shape[1] < 2 * image.shape[0]  # one panel wide, not a title-wide strip
+
+
+def test_a_yaml_syntax_error_in_a_rendered_file_is_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    broken = tmp_path / "broken.yaml"
+    broken.write_text("name: broken\nlabel: B\nterms:\n  - {kind: tracking, weight: 1.0\n")
+    with pytest.raises(SystemExit) as info:
+        main(["--env", "env1", "--human", str(broken), "--out", str(tmp_path)])
+    assert info.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and ":5:1: YAML syntax error: " in err and "broken.yaml" in err
