@@ -453,8 +453,9 @@ def fig_impact_potential(
     top = max([*thresholds, float(every.max()) if every.size else 0.0]) * 1.08
     bins = np.linspace(0.0, top, IMPACT_BINS + 1).tolist()
     fig, ax = plt.subplots(figsize=(8.0, 3.8))
+    tallest = 0.0
     for index, (planner, v) in enumerate(zip(planners, values, strict=True)):
-        ax.hist(
+        counts, _, _ = ax.hist(
             v,
             bins=bins,
             histtype="step",
@@ -463,32 +464,33 @@ def fig_impact_potential(
             ls=("-", "--", ":", "-.")[index % 4],
             label=f"{planner_label(planner)} ({v.size} collisions)",
         )
-    for threshold in thresholds:
-        ax.axvline(threshold, color="#b2182b", lw=1.2)
-        ax.text(
-            threshold,
-            0.98,
-            f"Omega_max = {threshold:g} ",
-            transform=ax.get_xaxis_transform(),
-            color="#b2182b",
-            ha="right",
+        tallest = max(tallest, float(np.max(counts)) if len(counts) else 0.0)
+    labels = []
+
+    def line_label(x: float, text: str, colour: str) -> None:
+        # Written upwards beside its line, in the headroom above the bars (below): no other
+        # line crosses it unless two lines are closer than a label's height.
+        label = ax.annotate(
+            text,
+            xy=(x, 0.97),
+            xycoords=ax.get_xaxis_transform(),
+            xytext=(3, 0),
+            textcoords="offset points",
+            rotation=90,
+            ha="left",
             va="top",
+            color=colour,
             fontsize=FONT_SIZE - 1,
         )
+        labels.append(label)
+
+    for threshold in thresholds:
+        ax.axvline(threshold, color="#b2182b", lw=1.2)
+        line_label(threshold, f"Omega_max = {threshold:g}", "#b2182b")
     if every.size:
         largest = float(every.max())
         ax.axvline(largest, color="0.3", lw=0.8, ls="--")
-        ax.text(
-            largest,
-            0.80,
-            f"largest {largest:.3g} ",
-            transform=ax.get_xaxis_transform(),
-            color="0.3",
-            ha="right",
-            va="top",
-            fontsize=FONT_SIZE - 1,
-            bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.85, "pad": 1.0},
-        )
+        line_label(largest, f"largest {largest:.3g}", "0.3")
     ax.set_xlim(0.0, top)
     ax.set_xlabel("largest impact potential Omega = (2/3) ||vR - vH|| of a collision")
     ax.set_ylabel("collisions")
@@ -499,6 +501,14 @@ def fig_impact_potential(
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.text(0.5, -0.02, note, ha="center", va="top", fontsize=FONT_SIZE - 2, wrap=True)
     fig.tight_layout()
+    # The labels are placed in axes fractions: measure (in the final layout) where the lowest
+    # one ends and lift the y range so that the tallest bar stays below it.
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    to_axes = ax.transAxes.inverted()
+    lowest = min(
+        (to_axes.transform(t.get_window_extent(renderer))[0, 1] for t in labels), default=1
+    )
+    ax.set_ylim(0.0, max(tallest, 1.0) / max(lowest - 0.04, 0.2))
     return fig
 
 

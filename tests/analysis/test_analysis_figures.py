@@ -127,3 +127,30 @@ def test_pdf_figures_are_byte_identical_on_a_rebuild(tmp_path: Path) -> None:
     for first, second in zip(*paths, strict=True):
         assert first.read_bytes() == second.read_bytes(), first.name
     assert b"CreationDate" not in paths[0][1].read_bytes()
+
+
+def test_impact_figure_labels_sit_above_the_bars_and_no_line_crosses_them() -> None:
+    """Issue 17: the "largest" label sat on the bars and the 0.3 line crossed its label."""
+    omegas = {
+        "ca": np.array([0.05, 0.1, 0.1, 0.1, 0.204]),
+        "none": np.array([0.1, 0.25, 0.33, 0.469]),
+    }
+    fig = fig_impact_potential(omegas, ["none", "ca"], "")
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    ax = fig.axes[0]
+    lines = [
+        (float(line.get_xdata()[0]), line)
+        for line in ax.get_lines()
+        if isinstance(line, Line2D) and len(set(line.get_xdata())) == 1
+    ]
+    tallest = max(patch.get_path().vertices[:, 1].max() for patch in ax.patches)
+    bar_top = ax.transData.transform((0.0, tallest))[1]
+    labels = [t for t in ax.texts if "Omega_max" in t.get_text() or "largest" in t.get_text()]
+    assert len(labels) == 3
+    for text in labels:
+        box = text.get_window_extent(renderer)
+        assert box.y0 > bar_top, text.get_text()
+        for x, _ in lines:
+            x_display = ax.transData.transform((x, 0.0))[0]
+            assert not box.x0 < x_display < box.x1, (text.get_text(), x)
