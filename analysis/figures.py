@@ -917,8 +917,21 @@ def _draw_snapshot(
         notes.append("no plan recorded at this step")
     ax.plot(*s.human_position, "o", color="k", ms=8, label="human $p_H$")
     ax.plot(*s.robot_position, "s", color=PLAN_COLOUR, mec="k", ms=8, label="robot $p_R$")
-    ax.set_title(f"{planner_label(record.key.planner)}: plan {s.plan_status}")
+    # The centres of the ellipsoids, drawn as small squares in each one's colour, are named
+    # once in the legend (a grey proxy: the colour is the ellipsoid's).
+    ax.plot([], [], "s", color="0.45", ms=3, label="centre of each $E_p^t$ (in its colour)")
+    ax.set_title(
+        f"{planner_label(record.key.planner)}: {PLAN_STATUS_TEXT.get(s.plan_status, s.plan_status)}"
+    )
     return notes
+
+
+#: Fig. 4's panel titles: what the planner did at the step (S6.2), in words.
+PLAN_STATUS_TEXT: Mapping[str, str] = {
+    "feasible": "feasible plan (executed)",
+    "shifted": "no feasible plan: stored plan shifted (S6.2)",
+    "stop": "no feasible plan: safety stop, u = 0 (S6.2)",
+}
 
 
 def fig4_snapshot(
@@ -968,7 +981,8 @@ def fig4_snapshot(
     )
     fig.suptitle(
         f"Fig. 4: {snapshot.env}, {human_label(snapshot.human)}, trial {snapshot.trial}, "
-        f"step {snapshot.step}: {snapshot.reason}",
+        f"step {snapshot.step}: {snapshot.reason}\n"
+        "$E_p^t$: predicted human-position ellipsoid t steps ahead (numbered on its outline)",
         fontsize=FONT_SIZE,
     )
     fig.tight_layout(rect=(0, 0.19, 1, 0.96))

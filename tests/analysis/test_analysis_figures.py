@@ -154,3 +154,25 @@ def test_impact_figure_labels_sit_above_the_bars_and_no_line_crosses_them() -> N
         for x, _ in lines:
             x_display = ax.transData.transform((x, 0.0))[0]
             assert not box.x0 < x_display < box.x1, (text.get_text(), x)
+
+
+def test_fig4_explains_its_titles_and_its_squares(sweep: synthetic.Sweep) -> None:
+    """Issue 17: "CA: plan stop" and the small coloured squares were not explained."""
+    from analysis.figures import PLAN_STATUS_TEXT
+
+    collection = gather(sweep.root)
+    snapshot = choose_snapshot(collection)
+    assert snapshot is not None
+    casi = collection.records[TrialKey(snapshot.env, snapshot.human, "casi_06", snapshot.trial)]
+    ca = collection.records[TrialKey(snapshot.env, snapshot.human, "ca", snapshot.trial)]
+    fig, _ = fig4_snapshot(casi, ca, snapshot)
+    for ax, record in zip(fig.axes[:2], (casi, ca), strict=True):
+        status = record.steps[snapshot.step].plan_status
+        assert ax.get_title().endswith(PLAN_STATUS_TEXT[status]), ax.get_title()
+    assert set(PLAN_STATUS_TEXT) == {"feasible", "shifted", "stop"}
+    assert all("S6.2" in PLAN_STATUS_TEXT[s] for s in ("shifted", "stop"))
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "centre of each $E_p^t$ (in its colour)" in legend
+    assert fig._suptitle is not None and "predicted human-position ellipsoid" in (
+        fig._suptitle.get_text()
+    )
