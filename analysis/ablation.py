@@ -24,9 +24,11 @@ Usage::
 from __future__ import annotations
 
 import argparse
+import json
 import sys
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
+from typing import Any
 
 import matplotlib
 
@@ -332,6 +334,15 @@ def _obstacle(config: dict) -> tuple[float, float, float, float] | None:
     return edge(ix[0]) - half, edge(ix[1]) + half, edge(iy[0]) - half, edge(iy[1]) + half
 
 
+def run_label(name: str, config: Mapping[str, Any]) -> str:
+    """A row's label: a run named after a fidelity switch shows the switch and the value its
+    records ran with (``solid_obstacles: false``); other runs (profiles) keep their name."""
+    fidelity = config.get("fidelity")
+    if isinstance(fidelity, Mapping) and name in fidelity:
+        return f"{name}: {json.dumps(fidelity[name]).strip(chr(34))}"
+    return name
+
+
 def paths_figure(
     runs: dict[str, Path], env: str, human: str, planner: str, trials: Sequence[int], path: Path
 ) -> Path:
@@ -353,6 +364,7 @@ def paths_figure(
             if record is None or record.summary is None:
                 ax.set_title(f"{name}: trial {trial} missing", fontsize=7)
                 continue
+            label = run_label(name, record.config)
             box = _obstacle(dict(record.config))
             if box is not None:
                 x0, x1, y0, y1 = box
@@ -365,7 +377,7 @@ def paths_figure(
             ax.plot(*goal, marker="*", color="tab:blue", ms=8)
             ax.plot(0.3, 0.5, marker="o", color="tab:orange", ms=4)
             n_itr = record.summary.n_itr
-            ax.set_title(f"{name}, trial {trial}: #Itr {n_itr}", fontsize=7)
+            ax.set_title(f"{label}, trial {trial}: #Itr {n_itr}", fontsize=7)
     fig.suptitle(
         f"{env} / {human_label(human)} / {planner_label(planner)}: robot (blue) and human "
         "(orange) at the start of every step; robot goal (star), human goal (dot), obstacle "

@@ -52,8 +52,9 @@ EXIT_INPUT = 2
 
 FPS = 2
 """Frames (planning steps) per second of the GIF: one 1-s step every half second."""
-GIF_DPI = 72
-"""Resolution of the GIF frames (small files: the README links committed examples)."""
+GIF_DPI = 100
+"""Resolution of the GIF frames: 600 x 700 px, where the legend's 8-point text is 11 px high
+(at 72 dpi, 432 x 504 px, it was 8 px and illegible)."""
 PNG_DPI = 110
 FIGURE_SIZE = (6.0, 7.0)
 ROBOT_COLOUR = PLAN_COLOUR
@@ -373,6 +374,8 @@ def load_trial(
         except RecordError as error:
             raise InputError(str(error)) from error
     else:
+        # Reading a sweep (a compact one: every condition file) takes a while: say so.
+        print(f"reading the records of {directory} ...", flush=True)
         collection = gather(directory)
         key = TrialKey(*trial)
         if key not in collection.records:
@@ -423,6 +426,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     out: Path = args.out or Path(f"{k.env}_{k.human}_{k.planner}_{k.trial:02d}.gif")
     gif = out.with_suffix(".gif")
     png = out.with_suffix(".png")
+    print(f"drawing {len(record.steps) + 1} frames into {gif} ...", flush=True)
     n_frames = write_gif(record, trajectory, gif)
     fig = overview_figure(record, trajectory)
     fig.savefig(png, dpi=PNG_DPI)

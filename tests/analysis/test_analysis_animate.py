@@ -88,3 +88,27 @@ def test_bad_input_is_one_line_and_exit_2(
     assert "env9/indep/ca/trial_00" in err[1]
     with pytest.raises(SystemExit):
         animate.main([str(sweep.root), "--trial", "env1,indep,ca"])
+
+
+def test_frames_are_large_enough_to_read_and_a_sweep_says_what_it_does(
+    sweep: synthetic.Sweep, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 17: 432 x 504 px frames had an illegible legend; reading a compact sweep was
+    silent for its whole load."""
+    compact = tmp_path / "compact"
+    compact_directory(sweep.root, compact)
+    capsys.readouterr()
+    out = tmp_path / "c.gif"
+    assert animate.main([str(compact), "--trial", ",".join(map(str, KEY)), "--out", str(out)]) == 0
+    with Image.open(out) as image:
+        width, height = image.size
+    # The legend's 8-point text must be at least 11 px high: 8 / 72 inch x dpi.
+    assert 8 / 72 * animate.GIF_DPI >= 11
+    assert (width, height) == (
+        round(animate.FIGURE_SIZE[0] * animate.GIF_DPI),
+        round(animate.FIGURE_SIZE[1] * animate.GIF_DPI),
+    )
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == f"reading the records of {compact} ..."
+    assert lines[1].startswith("drawing ") and lines[1].endswith(f"frames into {out} ...")
+    assert lines[2].startswith(f"wrote {out}")

@@ -138,3 +138,11 @@ def test_the_records_nlp_reaches_the_trials_table(tmp_path: Path) -> None:
         path.write_text(json.dumps(record))
     frame = trials_frame(gather(tmp_path / "new"))
     assert list(frame[NLP_COLUMN]) == ["interpreted", "mixed", "compiled"]
+
+
+def test_an_ablation_row_is_labelled_with_its_switch_and_value() -> None:
+    """Issue 17: the row of ``solid_obstacles: false`` read "solid_obstacles"."""
+    config = {"fidelity": {"solid_obstacles": False, "human_qp_box": "original"}}
+    assert ablation.run_label("solid_obstacles", config) == "solid_obstacles: false"
+    assert ablation.run_label("human_qp_box", config) == "human_qp_box: original"
+    assert ablation.run_label("corrected", config) == "corrected"  # a profile, not a switch
