@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import time
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -262,10 +263,24 @@ def unpaired_message(collection: Collection) -> str:
     return "\n".join(parts)
 
 
+class _Progress:
+    """``analysis: <what> (12 s)`` lines on stdout, time since the start: a report of 1350
+    trials takes minutes (``make report`` was silent for 3)."""
+
+    def __init__(self) -> None:
+        self.started = time.perf_counter()
+
+    def __call__(self, what: str) -> None:
+        elapsed = time.perf_counter() - self.started
+        print(f"analysis: {what} ({elapsed:.0f} s)", flush=True)
+
+
 def run(args: argparse.Namespace, command: str) -> int:
     """Run the whole analysis (I/O) and return the exit status."""
     root: Path = args.directory
     out_dir: Path = args.out if args.out is not None else root / "report"
+    progress = _Progress()
+    progress(f"reading the records of {root}")
     try:
         collection = gather(root, exclude=[out_dir], allow_unreadable=args.skip_unreadable)
     except InputError as exc:
@@ -277,6 +292,7 @@ def run(args: argparse.Namespace, command: str) -> int:
     if collection.unpaired:
         print(f"error: {unpaired_message(collection)}", file=sys.stderr)
         return EXIT_INPUT
+    progress(f"{len(collection.records)} records read; tables and signed-rank tests")
     note = collection.completeness.sentence()
     trials = trials_frame(collection)
     write_trials_csv(trials, out_dir / "trials.csv")
@@ -285,6 +301,7 @@ def run(args: argparse.Namespace, command: str) -> int:
     write_table2(table, layout, note, out_dir)
     tests = tests_frame(trials, layout.planners, layout.conditions)
     tests.to_csv(out_dir / "wilcoxon.csv", index=False)
+    progress(f"safety audit of {len(collection.ok_records)} ok trials")
     audit = audit_records(collection.ok_records, args.omega_max, root)
     write_audit(audit, out_dir)
     unsafe_judged: dict[str, int] = {}
@@ -294,6 +311,7 @@ def run(args: argparse.Namespace, command: str) -> int:
     pooled = tests.loc[(tests["scope"] == "pooled") & (tests["zero_method"] == ZERO_METHOD)]
     definitions = planner_definitions(collection)
     roles = planner_roles(definitions)
+    progress("claims and figures")
     claims = evaluate_claims(
         pooled,
         trials,

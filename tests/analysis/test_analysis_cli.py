@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import shutil
 import subprocess
 import sys
@@ -261,3 +262,21 @@ def test_iterations_mean_is_the_mean_of_the_steps_iterations(
         checked += 1
     assert checked == 90
     assert trials["iterations_mean"].nunique() > 1  # the synthetic steps vary
+
+
+def test_the_analysis_says_what_it_is_doing(
+    sweep: synthetic.Sweep, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 17: ``make report`` was silent for 3 minutes; each stage now prints a line."""
+    from analysis.__main__ import main
+
+    assert main([str(sweep.root), "--out", str(tmp_path / "report")]) == 0
+    lines = [x for x in capsys.readouterr().out.splitlines() if x.startswith("analysis: ")]
+    stages = [re.sub(r" \(\d+ s\)$", "", x) for x in lines]
+    n = len(sweep.written)
+    assert stages == [
+        f"analysis: reading the records of {sweep.root}",
+        f"analysis: {n} records read; tables and signed-rank tests",
+        f"analysis: safety audit of {n} ok trials",
+        "analysis: claims and figures",
+    ]
