@@ -270,8 +270,13 @@ def _env_boundaries(conditions: Sequence[tuple[str, str]]) -> list[float]:
     return [i - 0.5 for i in range(1, len(conditions)) if conditions[i][0] != conditions[i - 1][0]]
 
 
-SHORT_HUMAN_LABELS: Mapping[str, str] = {"indep": "Indep", "to_robot": "To", "away_robot": "Away"}
-"""Tick labels of the behaviours (H-Indep-R, H-To-R, H-Away-R) under each env."""
+def short_human_label(name: str) -> str:
+    """A behaviour's tick label under each env: its label without the ``H-`` and ``-R`` of the
+    paper's naming (H-Indep-R -> Indep, H-Lunge-R -> Lunge); other labels as they are."""
+    label = human_label(name)
+    return label.removeprefix("H-").removesuffix("-R") or label
+
+
 ENV_LABEL_Y = -0.075
 """Axes-fraction height of the env names below the behaviour tick labels."""
 
@@ -280,7 +285,7 @@ def _condition_axis(ax: Axes, conditions: Sequence[tuple[str, str]]) -> None:
     """Behaviour tick labels, env names centred under their group, env separators."""
     ax.set_xticks(
         range(len(conditions)),
-        [SHORT_HUMAN_LABELS.get(h, h) for _, h in conditions],
+        [short_human_label(h) for _, h in conditions],
         fontsize=FONT_SIZE - 2,
     )
     ax.set_xlim(-0.6, len(conditions) - 0.4)
@@ -299,8 +304,14 @@ def _condition_axis(ax: Axes, conditions: Sequence[tuple[str, str]]) -> None:
         )
     for boundary in edges[1:-1]:
         ax.axvline(boundary, color="0.8", lw=0.8)
+    humans = order_humans({h for _, h in conditions})
+    keys = [f"{short_human_label(h)} = {human_label(h)}" for h in humans]
+    shortened = [
+        k for k, h in zip(keys, humans, strict=True) if short_human_label(h) != human_label(h)
+    ]
     ax.set_xlabel(
-        "behaviour (Indep = H-Indep-R, To = H-To-R, Away = H-Away-R) and env", labelpad=28
+        f"behaviour ({', '.join(shortened)}) and env" if shortened else "behaviour and env",
+        labelpad=28,
     )
 
 
@@ -442,8 +453,9 @@ def fig_impact_potential(
     top = max([*thresholds, float(every.max()) if every.size else 0.0]) * 1.08
     bins = np.linspace(0.0, top, IMPACT_BINS + 1).tolist()
     fig, ax = plt.subplots(figsize=(8.0, 3.8))
+    tallest = 0.0
     for index, (planner, v) in enumerate(zip(planners, values, strict=True)):
-        ax.hist(
+        counts, _, _ = ax.hist(
             v,
             bins=bins,
             histtype="step",
@@ -452,32 +464,33 @@ def fig_impact_potential(
             ls=("-", "--", ":", "-.")[index % 4],
             label=f"{planner_label(planner)} ({v.size} collisions)",
         )
-    for threshold in thresholds:
-        ax.axvline(threshold, color="#b2182b", lw=1.2)
-        ax.text(
-            threshold,
-            0.98,
-            f"Omega_max = {threshold:g} ",
-            transform=ax.get_xaxis_transform(),
-            color="#b2182b",
-            ha="right",
+        tallest = max(tallest, float(np.max(counts)) if len(counts) else 0.0)
+    labels = []
+
+    def line_label(x: float, text: str, colour: str) -> None:
+        # Written upwards beside its line, in the headroom above the bars (below): no other
+        # line crosses it unless two lines are closer than a label's height.
+        label = ax.annotate(
+            text,
+            xy=(x, 0.97),
+            xycoords=ax.get_xaxis_transform(),
+            xytext=(3, 0),
+            textcoords="offset points",
+            rotation=90,
+            ha="left",
             va="top",
+            color=colour,
             fontsize=FONT_SIZE - 1,
         )
+        labels.append(label)
+
+    for threshold in thresholds:
+        ax.axvline(threshold, color="#b2182b", lw=1.2)
+        line_label(threshold, f"Omega_max = {threshold:g}", "#b2182b")
     if every.size:
         largest = float(every.max())
         ax.axvline(largest, color="0.3", lw=0.8, ls="--")
-        ax.text(
-            largest,
-            0.80,
-            f"largest {largest:.3g} ",
-            transform=ax.get_xaxis_transform(),
-            color="0.3",
-            ha="right",
-            va="top",
-            fontsize=FONT_SIZE - 1,
-            bbox={"facecolor": "white", "edgecolor": "none", "alpha": 0.85, "pad": 1.0},
-        )
+        line_label(largest, f"largest {largest:.3g}", "0.3")
     ax.set_xlim(0.0, top)
     ax.set_xlabel("largest impact potential Omega = (2/3) ||vR - vH|| of a collision")
     ax.set_ylabel("collisions")
@@ -488,6 +501,14 @@ def fig_impact_potential(
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.text(0.5, -0.02, note, ha="center", va="top", fontsize=FONT_SIZE - 2, wrap=True)
     fig.tight_layout()
+    # The labels are placed in axes fractions: measure (in the final layout) where the lowest
+    # one ends and lift the y range so that the tallest bar stays below it.
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    to_axes = ax.transAxes.inverted()
+    lowest = min(
+        (to_axes.transform(t.get_window_extent(renderer))[0, 1] for t in labels), default=1
+    )
+    ax.set_ylim(0.0, max(tallest, 1.0) / max(lowest - 0.04, 0.2))
     return fig
 
 
@@ -896,8 +917,21 @@ def _draw_snapshot(
         notes.append("no plan recorded at this step")
     ax.plot(*s.human_position, "o", color="k", ms=8, label="human $p_H$")
     ax.plot(*s.robot_position, "s", color=PLAN_COLOUR, mec="k", ms=8, label="robot $p_R$")
-    ax.set_title(f"{planner_label(record.key.planner)}: plan {s.plan_status}")
+    # The centres of the ellipsoids, drawn as small squares in each one's colour, are named
+    # once in the legend (a grey proxy: the colour is the ellipsoid's).
+    ax.plot([], [], "s", color="0.45", ms=3, label="centre of each $E_p^t$ (in its colour)")
+    ax.set_title(
+        f"{planner_label(record.key.planner)}: {PLAN_STATUS_TEXT.get(s.plan_status, s.plan_status)}"
+    )
     return notes
+
+
+#: Fig. 4's panel titles: what the planner did at the step (S6.2), in words.
+PLAN_STATUS_TEXT: Mapping[str, str] = {
+    "feasible": "feasible plan (executed)",
+    "shifted": "no feasible plan: stored plan shifted (S6.2)",
+    "stop": "no feasible plan: safety stop, u = 0 (S6.2)",
+}
 
 
 def fig4_snapshot(
@@ -947,7 +981,8 @@ def fig4_snapshot(
     )
     fig.suptitle(
         f"Fig. 4: {snapshot.env}, {human_label(snapshot.human)}, trial {snapshot.trial}, "
-        f"step {snapshot.step}: {snapshot.reason}",
+        f"step {snapshot.step}: {snapshot.reason}\n"
+        "$E_p^t$: predicted human-position ellipsoid t steps ahead (numbered on its outline)",
         fontsize=FONT_SIZE,
     )
     fig.tight_layout(rect=(0, 0.19, 1, 0.96))

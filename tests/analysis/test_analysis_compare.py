@@ -140,3 +140,40 @@ def test_ablation_report_is_built_from_its_own_summaries_alone(
     assert ablation.main(arguments) == 2
     err = capsys.readouterr().err
     assert "original.csv: no original baseline" in err and "ablation baseline" in err
+
+
+def test_compare_warns_when_it_pairs_plantime_across_compiled_and_interpreted() -> None:
+    """Issue 17: 0.118 s interpreted against 0.020 s compiled is not a difference of method."""
+    a, b = _trials({}), _trials({})
+    assert compare.evaluation_mismatch(a, b) is None  # tables without the column: unknown
+    a["nlp_evaluation"], b["nlp_evaluation"] = "compiled", "compiled"
+    assert compare.evaluation_mismatch(a, b) is None
+    b.loc[b.index[:5], "nlp_evaluation"] = "interpreted"
+    warning = compare.evaluation_mismatch(a, b)
+    assert warning is not None and warning.startswith("warning: PlanTime pairs 5 of 48 trials")
+    assert "5 compiled in A vs interpreted in B" in warning
+
+
+def test_the_records_nlp_reaches_the_trials_table(tmp_path: Path) -> None:
+    import json
+
+    from analysis.collect import NLP_COLUMN, gather, trials_frame
+
+    keys = synthetic.all_keys(envs=["env1"], humans=["indep"], planners=["ca"], n_trials=3)
+    synthetic.write_sweep(tmp_path / "old", keys)
+    assert NLP_COLUMN not in trials_frame(gather(tmp_path / "old"))  # older records: unchanged
+    synthetic.write_sweep(tmp_path / "new", keys)
+    for i, path in enumerate(sorted((tmp_path / "new").glob("**/record.json"))):
+        record = json.loads(path.read_text())
+        record["nlp"] = {"compiled_steps": i, "interpreted_steps": 1 if i < 2 else 0}
+        path.write_text(json.dumps(record))
+    frame = trials_frame(gather(tmp_path / "new"))
+    assert list(frame[NLP_COLUMN]) == ["interpreted", "mixed", "compiled"]
+
+
+def test_an_ablation_row_is_labelled_with_its_switch_and_value() -> None:
+    """Issue 17: the row of ``solid_obstacles: false`` read "solid_obstacles"."""
+    config = {"fidelity": {"solid_obstacles": False, "human_qp_box": "original"}}
+    assert ablation.run_label("solid_obstacles", config) == "solid_obstacles: false"
+    assert ablation.run_label("human_qp_box", config) == "human_qp_box: original"
+    assert ablation.run_label("corrected", config) == "corrected"  # a profile, not a switch

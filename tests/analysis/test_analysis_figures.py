@@ -127,3 +127,52 @@ def test_pdf_figures_are_byte_identical_on_a_rebuild(tmp_path: Path) -> None:
     for first, second in zip(*paths, strict=True):
         assert first.read_bytes() == second.read_bytes(), first.name
     assert b"CreationDate" not in paths[0][1].read_bytes()
+
+
+def test_impact_figure_labels_sit_above_the_bars_and_no_line_crosses_them() -> None:
+    """Issue 17: the "largest" label sat on the bars and the 0.3 line crossed its label."""
+    omegas = {
+        "ca": np.array([0.05, 0.1, 0.1, 0.1, 0.204]),
+        "none": np.array([0.1, 0.25, 0.33, 0.469]),
+    }
+    fig = fig_impact_potential(omegas, ["none", "ca"], "")
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]
+    ax = fig.axes[0]
+    lines = [
+        (float(line.get_xdata()[0]), line)
+        for line in ax.get_lines()
+        if isinstance(line, Line2D) and len(set(line.get_xdata())) == 1
+    ]
+    tallest = max(patch.get_path().vertices[:, 1].max() for patch in ax.patches)
+    bar_top = ax.transData.transform((0.0, tallest))[1]
+    labels = [t for t in ax.texts if "Omega_max" in t.get_text() or "largest" in t.get_text()]
+    assert len(labels) == 3
+    for text in labels:
+        box = text.get_window_extent(renderer)
+        assert box.y0 > bar_top, text.get_text()
+        for x, _ in lines:
+            x_display = ax.transData.transform((x, 0.0))[0]
+            assert not box.x0 < x_display < box.x1, (text.get_text(), x)
+
+
+def test_fig4_explains_its_titles_and_its_squares(sweep: synthetic.Sweep) -> None:
+    """Issue 17: "CA: plan stop" and the small coloured squares were not explained."""
+    from analysis.figures import PLAN_STATUS_TEXT
+
+    collection = gather(sweep.root)
+    snapshot = choose_snapshot(collection)
+    assert snapshot is not None
+    casi = collection.records[TrialKey(snapshot.env, snapshot.human, "casi_06", snapshot.trial)]
+    ca = collection.records[TrialKey(snapshot.env, snapshot.human, "ca", snapshot.trial)]
+    fig, _ = fig4_snapshot(casi, ca, snapshot)
+    for ax, record in zip(fig.axes[:2], (casi, ca), strict=True):
+        status = record.steps[snapshot.step].plan_status
+        assert ax.get_title().endswith(PLAN_STATUS_TEXT[status]), ax.get_title()
+    assert set(PLAN_STATUS_TEXT) == {"feasible", "shifted", "stop"}
+    assert all("S6.2" in PLAN_STATUS_TEXT[s] for s in ("shifted", "stop"))
+    legend = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert "centre of each $E_p^t$ (in its colour)" in legend
+    assert fig._suptitle is not None and "predicted human-position ellipsoid" in (
+        fig._suptitle.get_text()
+    )

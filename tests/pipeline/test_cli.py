@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -10,9 +11,10 @@ import pytest
 
 from envs2d.behaviour import BehaviourError
 from envs2d.validation import ConfigError
-from hydra_plugins.casi_sweeper.sweeper import finished_line
+from hydra_plugins.casi_sweeper.sweeper import batch_line, finished_line, written_line
 from pipeline.config import COMMAND_LINE, SettingsError, blame, group_sources
 from pipeline.progress import duration_text, progress_text
+from pipeline.run import interpreted_text
 from tests.pipeline.sweeping import REPO, run_sweep, sweep_env
 
 TIMEOUT_S = 240
@@ -50,6 +52,10 @@ def assert_short_error(proc: subprocess.CompletedProcess[str], *named: str) -> l
         ("loop.max_steps=abc", ("command line: loop.max_steps", "'abc'")),
         ("env=nope", ("env/nope", "env1")),
         ("planner.omega_maxx=1", ("planner.omega_maxx", "not in struct")),
+        # Issue 17: a key the config does not have suggests the closest one.
+        ("planer=ca", ("'planer'", "(did you mean 'planner'?)")),
+        ("loop.max_step=5", ("'loop.max_step'", "(did you mean 'loop.max_steps'?)")),
+        ("trial=30", ("command line: trial:", "0..29", "n_trials = 30")),
         ("planner.omega_max=[1", ("cannot parse", "planner.omega_max=[1")),
     ],
 )
@@ -143,3 +149,67 @@ def test_progress_text() -> None:
     assert progress_text(30, 90, 60.0) == "30/90 (33%) in 1 min 00 s, ETA 2 min 00 s"
     assert progress_text(90, 90, 60.0) == "90/90 (100%) in 1 min 00 s"
     assert duration_text(3725) == "1 h 02 min"
+
+
+def test_a_yaml_syntax_error_is_one_line_with_file_line_and_column(tmp_path: Path) -> None:
+    """Issue 17: not PyYAML's traceback through Hydra (110 lines)."""
+    (tmp_path / "extra" / "human").mkdir(parents=True)
+    broken = tmp_path / "extra" / "human" / "broken.yaml"
+    broken.write_text("name: broken\nlabel: B\nterms:\n  - {kind: tracking, weight: 1.0\n")
+    proc = run_single(
+        "human=broken",
+        f"hydra.searchpath=[file://{tmp_path / 'extra'}]",
+        f"results_dir={tmp_path / 'r'}",
+        cwd=tmp_path,
+    )
+    (line,) = assert_short_error(proc, "YAML syntax error")
+    assert line.startswith("error: extra/human/broken.yaml:5:1: YAML syntax error: "), line
+
+
+def test_an_experiment_without_multirun_warns_that_it_runs_one_trial(tmp_path: Path) -> None:
+    proc = run_single("experiment=tiny", f"results_dir={tmp_path / 'r'}", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    warning = (
+        "warning: experiment=tiny without -m runs ONE trial (the values on the command line, "
+        "else the defaults of conf/config.yaml); to run its 4 trials: "
+        "python -m pipeline.run -m experiment=tiny"
+    )
+    assert proc.stderr.count(warning) == 2, proc.stderr  # before the trial and after its line
+    (path,) = (tmp_path / "r").glob("**/record.json")
+    # Issue 17: an interpreted solve (the tests run with CASI_NLP_CODEGEN=off) says so, in the
+    # trial line and in the record.
+    assert "PlanTime" in proc.stdout
+    assert "(NLP interpreted in 3 of 3 solves: codegen.mode=off)" in proc.stdout, proc.stdout
+    nlp = json.loads(path.read_text())["nlp"]
+    assert nlp == {"compiled_steps": 0, "interpreted_steps": 3, "reason": "codegen.mode=off"}
+
+
+def test_interpreted_solves_and_a_running_compiler_reach_the_trial_line() -> None:
+    assert (
+        interpreted_text(None) == ""
+        and interpreted_text({"compiled_steps": 5, "interpreted_steps": 0, "reason": ""}) == ""
+    )
+    text = interpreted_text(
+        {
+            "compiled_steps": 2,
+            "interpreted_steps": 9,
+            "reason": "compiled NLP not in the cache C; a background compiler (pid 7) is still "
+            "building it",
+        }
+    )
+    assert text == (
+        " (NLP interpreted in 9 of 11 solves: compiled NLP not in the cache C; a background "
+        "compiler (pid 7) is still building it)"
+    )
+    assert batch_line(4, 4, 9.0, 4, 0, 3) == (
+        "progress: trials 4/4 (100%) in 9 s (4 ok, 0 failed, 3 solved interpreted)"
+    )
+    assert batch_line(4, 4, 9.0, 4, 0) == "progress: trials 4/4 (100%) in 9 s (4 ok, 0 failed)"
+
+
+def test_the_progress_line_of_records_written_reads_as_a_sentence() -> None:
+    """Issue 17: it read "ETA 1 min 20 s written"."""
+    line = written_line(2, 6, 40.0)
+    assert line == (
+        "progress: trials 2/6 (33%) in 40 s, ETA 1 min 20 s (records written while the batch runs)"
+    )
