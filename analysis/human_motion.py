@@ -127,10 +127,16 @@ class TrialMotion:
 
 def trial_motion(record: LoadedRecord) -> TrialMotion:
     """The measures of one ok record (see the module notes)."""
-    geometry = Geometry.of(record.config)
     steps = [s for s in record.steps if s.human_plan_displacement is not None]
     by_index = {s.i: s for s in record.steps}
     rows = [(s, by_index[s.i + 1]) for s in steps if s.i + 1 in by_index]
+    gp = record.gp
+    outputs = None if gp is None else gp.initial_outputs
+    dataset_std = None if outputs is None else np.std(np.asarray(outputs, float), axis=0)
+    if not rows:  # a record from before the fields (its config may not even hold a world)
+        empty = np.zeros(0, dtype=bool)
+        return TrialMotion(empty, empty, empty, empty, np.zeros((0, 2)), dataset_std)
+    geometry = Geometry.of(record.config)
     starts = np.array([s.human_position for s, _ in rows], dtype=float).reshape(-1, 2)
     realised = np.array(
         [n.human_position - s.human_position for s, n in rows], dtype=float
@@ -145,15 +151,13 @@ def trial_motion(record: LoadedRecord) -> TrialMotion:
     along = np.einsum("ij,ij->i", realised, direction)
     shortfall = np.einsum("ij,ij->i", residual, direction)
     moving = length > 0
-    gp = record.gp
-    outputs = None if gp is None else gp.initial_outputs
     return TrialMotion(
         rebound=moving & (along < limit),
         short=moving & (shortfall < limit),
         static_contact=np.array([(s.static_substeps or 0) > 0 for s, _ in rows], dtype=bool),
         near=geometry.clearance(starts) < NEAR_CLEARANCE,
         residual=residual,
-        dataset_std=None if outputs is None else np.std(np.asarray(outputs, float), axis=0),
+        dataset_std=dataset_std,
     )
 
 

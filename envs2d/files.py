@@ -35,15 +35,21 @@ def yaml_error_line(error: yaml.YAMLError) -> str:
     mark = getattr(error, "problem_mark", None) or getattr(error, "context_mark", None)
     problem = getattr(error, "problem", None) or str(error).splitlines()[0]
     context = getattr(error, "context", None)
+    # A tag that would construct an object parses, but is refused: not a syntax error.
+    kind = (
+        "YAML tag refused"
+        if isinstance(error, yaml.constructor.ConstructorError)
+        else ("YAML syntax error")
+    )
     if mark is None:
-        return f"YAML syntax error: {problem}"
+        return f"{kind}: {problem}"
     name = Path(mark.name)
     try:
         name = name.resolve().relative_to(Path.cwd().resolve())
     except ValueError:
         pass
     where = f"{name}:{mark.line + 1}:{mark.column + 1}"
-    return f"{where}: YAML syntax error: {problem}" + (f" ({context})" if context else "")
+    return f"{where}: {kind}: {problem}" + (f" ({context})" if context else "")
 
 
 def read_yaml(path: str | Path) -> Any:

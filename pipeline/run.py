@@ -327,9 +327,8 @@ def main(cfg: DictConfig) -> dict[str, Any]:
         # Raised here, Hydra would first print "Error executing job with overrides: ...".
         print(f"error: {error}", file=sys.stderr, flush=True)
         raise SystemExit(EXIT_CONFIG) from None
+    # Said after the trial, so that a refusal stays one line (the trial takes seconds).
     warning = _experiment_warning()
-    if warning is not None:  # said before the trial (interruptible) and after it (seen)
-        print(warning, file=sys.stderr, flush=True)
     if _single_run():
         try:
             result = run_single(settings, skip_done, overwrite)
@@ -361,19 +360,15 @@ def _first_line(text: object) -> str:
 
 
 def yaml_problem(error: yaml.YAMLError) -> str:
-    """``FILE, line L, column C: PROBLEM`` of a YAML error (a ``!!python`` tag, bad syntax).
+    """``FILE:LINE:COLUMN: PROBLEM`` of a YAML error (bad syntax, or a ``!!python`` tag).
 
     Configs are plain YAML data: OmegaConf's loader constructs no Python object, so a tag
     such as ``!!python/object/apply:os.system`` is refused; this names where it is.
     """
-    mark = getattr(error, "problem_mark", None)
-    problem = getattr(error, "problem", None) or _first_line(error)
-    where = (
-        f"{mark.name}, line {mark.line + 1}, column {mark.column + 1}"
-        if mark is not None
-        else "a config file"
-    )
-    return f"{where}: {problem} (configs are plain YAML data; no tag constructs an object)"
+    line = yaml_error_line(error)
+    if isinstance(error, yaml.constructor.ConstructorError):
+        line += " (configs are plain YAML data; no tag constructs an object)"
+    return line
 
 
 def short_error(error: BaseException) -> str | None:

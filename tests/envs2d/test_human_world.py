@@ -171,38 +171,48 @@ def test_pushed_into_a_corner_of_the_obstacle_the_human_does_not_rebound(
     assert retreat["knows"] < 1e-3
 
 
-def test_tracking_alone_prevents_the_rebound_of_a_plan_through_the_wall(
+def test_tracking_alone_prevents_the_rebound_of_a_plan_blocked_by_the_wall(
     environments: dict[str, Environment],
 ) -> None:
-    """The execution half of S2.4 by itself: a plan that still runs through the wall (no bound)
-    is blocked by it; open loop the rest of the step throws the human back, tracking the plan's
-    velocity keeps it at the wall."""
+    """The execution half of S2.4 by itself: a plan allowed 5 cm beyond the top wall (as if the
+    noise had put the human off its plan) is blocked by it; open loop the rest of the step throws
+    the human back (0.33 m measured), tracking the plan's velocity keeps it at the wall (under
+    1 mm measured: the next step's plan starts from where the wall stopped it)."""
     environment, magnet = environments["env2"], _magnet(0.5)
     retreat = {}
     for track in (False, True):
-        params = dataclasses.replace(UNAWARE, noise_sigma=0.0, track_plan_on_contact=track)
+        params = dataclasses.replace(
+            UNAWARE, noise_sigma=0.0, qp_box_margin=-0.05, track_plan_on_contact=track
+        )
         steps = _run(environment, magnet, params, (0.3, 0.45), (0.3, 1.6), n_steps=3)
         y = np.concatenate([s.human_position[:, 1] for s in steps])
         retreat[track] = float(np.max(np.maximum.accumulate(y) - y))
         assert any(s.static_contact.any() for s in steps)
-    assert retreat[False] > 0.05
-    assert retreat[True] < 1e-6
+    assert retreat[False] > 0.1
+    assert retreat[True] < 2e-3
 
 
-def test_steps_without_a_static_contact_are_the_open_loop_plan_bit_for_bit(
+def test_steps_before_a_static_contact_are_the_open_loop_plan_bit_for_bit(
     environments: dict[str, Environment], behaviours: dict[str, HumanBehaviour]
 ) -> None:
-    """Tracking starts only after a contact: in open space the sub-steps are those of the
-    open-loop controls, bit for bit, and no contact is flagged."""
+    """Tracking starts only after a contact: until the first step with one, the sub-steps are
+    those of the open-loop controls, bit for bit (env1's route runs along the obstacle, so a
+    contact comes in the second step here)."""
     environment = environments["env1"]
     runs = {}
     for track in (False, True):
         params = dataclasses.replace(KNOWS, track_plan_on_contact=track)
         runs[track] = _run(environment, behaviours["indep"], params, (0.3, 0.0), (0.4, 0.0), 3)
+    compared = 0
     for open_loop, tracked in zip(runs[False], runs[True], strict=True):
-        assert not tracked.static_contact.any()
-        np.testing.assert_array_equal(open_loop.human_position, tracked.human_position)
-        np.testing.assert_array_equal(open_loop.human_velocity, tracked.human_velocity)
+        contacts = np.flatnonzero(tracked.static_contact)
+        end = int(contacts[0]) + 1 if contacts.size else None  # up to the first contact
+        np.testing.assert_array_equal(open_loop.human_position[:end], tracked.human_position[:end])
+        np.testing.assert_array_equal(open_loop.human_velocity[:end], tracked.human_velocity[:end])
+        compared += 1
+        if end is not None:
+            break  # tracking may change the rest of the step, and so every later one
+    assert compared >= 2
 
 
 def test_static_contacts_are_flagged_where_the_human_touches_a_wall(

@@ -265,7 +265,13 @@ def test_unbounded_plan_rebounds_off_the_top_wall() -> None:
     )
     drops = {}
     for margin in (None, 0.01):
-        params = dataclasses.replace(WorldParams(), noise_sigma=0.0, qp_box_margin=margin)
+        params = dataclasses.replace(
+            WorldParams(),
+            noise_sigma=0.0,
+            qp_box_margin=margin,
+            qp_obstacle=False,
+            track_plan_on_contact=False,
+        )
         world = World(env, away, np.random.default_rng(0), params)
         world.reset((0.299, 0.606), (0.022, 0.014), (0.4, 0.0), (0.0, 0.0))
         trajectory = world.step(np.zeros(2))

@@ -174,7 +174,7 @@ def test_an_experiment_without_multirun_warns_that_it_runs_one_trial(tmp_path: P
         "else the defaults of conf/config.yaml); to run its 4 trials: "
         "python -m pipeline.run -m experiment=tiny"
     )
-    assert proc.stderr.count(warning) == 2, proc.stderr  # before the trial and after its line
+    assert proc.stderr.count(warning) == 1, proc.stderr  # after its line (a refusal stays one line)
     (path,) = (tmp_path / "r").glob("**/record.json")
     # Issue 17: an interpreted solve (the tests run with CASI_NLP_CODEGEN=off) says so, in the
     # trial line and in the record.

@@ -505,7 +505,7 @@ def test_a_python_yaml_tag_and_a_locked_folder_are_one_line(tmp_path: Path) -> N
         trial_command(results, "planner=ca", "trial=0", *overrides),
     ):
         line = _one_error_line(run_command(command, tmp_path))
-        assert line.startswith(f"error: {evil}, line ")
+        assert line.startswith("error: ") and "evil.yaml:" in line and "YAML tag refused" in line
         assert "python/object/apply:os.system" in line
     assert not (tmp_path / "pwned").exists()
     with lock.holding(results):

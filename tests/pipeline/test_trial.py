@@ -73,12 +73,16 @@ def test_summary_agrees_with_steps_and_trajectory(
 
 
 def test_casi_plans_enter_ellipsoids_ca_does_not(env1_indep: dict[str, TrialOutcome]) -> None:
-    """CA keeps every planned position outside its position ellipsoid; CASI may enter (S5)."""
+    """CA keeps every planned position outside its position ellipsoid; CASI may enter (S5).
+
+    Outside up to the feasibility tolerance of S6.1 (``C_CA = d - 1 >= -1e-6``): CA's plans often
+    lie on the ellipsoid's boundary, where the last bits decide the side.
+    """
 
     def inside(step: records.Step) -> list[bool]:
         assert step.solver_plan is not None
         return [
-            e.normalised_distance(p) < 1.0
+            e.normalised_distance(p) < 1.0 - 1e-6
             for p, e in zip(step.solver_plan.robot_position, step.ellipsoids.position, strict=True)
         ]
 
