@@ -106,9 +106,10 @@ report: $(STAMP) ## Check every committed report against its rebuild from the co
 	  $(ABLATION_CHECK); \
 	fi
 
-# The paths figure of the ablation report: its trials under corrected, two switches and original.
+# The paths figure of the ablation report: its trials with the earlier human (human_plan: unaware),
+# under corrected (the human that knows its world), without solid shapes, and under original.
 ABLATION_PATHS := analysis.ablation paths --cell env2,away_robot,ca --trial 0 --trial 2 --trial 4 --trial 5 --trial 8 \
-  --run corrected=$(RESULTS)/paper/records --run human_qp_box=$(RESULTS)/ablation/records/human_qp_box \
+  --run human_plan=$(RESULTS)/human_unaware/records --run corrected=$(RESULTS)/paper/records \
   --run solid_obstacles=$(RESULTS)/ablation/records/solid_obstacles --run original=$(RESULTS)/paper_original/records \
   --out {out}/fig_away_paths.png
 
@@ -144,7 +145,7 @@ noise-aware: $(STAMP) ## Noise-aware ellipsoids: the *_pn planners on env1, H-In
 report-noise-aware: $(STAMP) ## Check results/noise_aware/report and its pairing with results/paper against their rebuild (UPDATE=1 replaces them)
 	$(CHECK) $(RESULTS)/noise_aware/records $(RESULTS)/noise_aware/report
 	$(CHECK) $(RESULTS)/noise_aware/paired \
-	  --writer "analysis.variants $(RESULTS)/paper/records $(RESULTS)/noise_aware/records $(NOISE_AWARE_PAIRS)"
+	  --writer "analysis.variants $(RESULTS)/noise_aware/paper_baseline_trials.csv $(RESULTS)/noise_aware/records $(NOISE_AWARE_PAIRS)"
 
 .PHONY: smoke
 smoke: $(STAMP) ## A small sweep (18 trials) and its analysis (results/smoke/)

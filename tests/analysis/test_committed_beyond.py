@@ -42,7 +42,9 @@ def test_committed_pairing_of_the_noise_aware_planners_is_reproduced(tmp_path: P
     records = _committed("noise_aware")
     pairs = [arg for pair in NOISE_AWARE_PAIRS for arg in ("--pair", pair)]
     out = tmp_path / "paired"
-    arguments = ["results/paper/records", "results/noise_aware/records", *pairs]
+    # The baseline is the paper run the noise-aware one was paired with (the earlier human).
+    baseline = "results/noise_aware/paper_baseline_trials.csv"
+    arguments = [baseline, "results/noise_aware/records", *pairs]
     assert records == RESULTS / "noise_aware" / "records"
     here = Path.cwd()
     os.chdir(REPO)  # the sources are named relative to the repository in VARIANTS.md
