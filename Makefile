@@ -102,9 +102,18 @@ report: $(STAMP) ## Check every committed report against its rebuild from the co
 	@if [ -d $(RESULTS)/paper_original/records ]; then \
 	  $(CHECK) $(RESULTS)/paper_original/records $(RESULTS)/paper_original/report; \
 	fi
+	@if [ -d $(RESULTS)/human_unaware/records ]; then \
+	  $(CHECK) $(RESULTS)/human_unaware/records $(RESULTS)/human_unaware/report; \
+	fi
 	@if [ -d $(RESULTS)/ablation/summaries ]; then \
 	  $(ABLATION_CHECK); \
 	fi
+
+.PHONY: human-unaware
+human-unaware: $(STAMP) ## The earlier human (fidelity.human_plan=unaware) on env1+env2 (540 trials), the "before" of the human's fix (results/human_unaware/)
+	$(PY) -m pipeline.run -m experiment=ablation fidelity.human_plan=unaware results_dir=$(RESULTS)/human_unaware hydra.launcher.n_jobs=$(JOBS)
+	$(PY) -m analysis.compact $(RESULTS)/human_unaware $(RESULTS)/human_unaware/records --force --margin $(CONTACT_MARGIN)
+	$(MAKE) --no-print-directory report UPDATE=1
 
 # The paths figure of the ablation report: its trials with the earlier human (human_plan: unaware),
 # under corrected (the human that knows its world), without solid shapes, and under original.
