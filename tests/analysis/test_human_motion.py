@@ -93,10 +93,22 @@ def test_clearance_from_walls_and_obstacle() -> None:
 
 
 def test_records_without_the_fields_give_empty_counts_not_guesses(record: LoadedRecord) -> None:
-    """The committed records predate the fields: nothing is counted, and the section says so."""
-    cells = cell_motions([record])
+    """A record written before the fields (and without a world in its config): nothing is
+    counted, and the section says so."""
+    assert record.gp is not None
+    old = dataclasses.replace(
+        record,
+        steps=tuple(
+            dataclasses.replace(s, human_plan_displacement=None, static_substeps=None)
+            for s in record.steps
+        ),
+        gp=dataclasses.replace(record.gp, initial_outputs=None),
+        config={k: v for k, v in record.config.items() if k != "world"},
+    )
+    cells = cell_motions([old])
     frame = motion_frame(cells)
     assert frame.loc[0, "n_steps"] == 0 and math.isnan(frame.loc[0, "rebound_share"])
+    assert math.isnan(frame.loc[0, "dataset_std_dy"])
     assert "No step of these records holds the human's plan." in motion_section(cells)
 
 
@@ -111,3 +123,18 @@ def test_section_pools_per_behaviour(record: LoadedRecord) -> None:
     n = 2 * (len(record.steps) - 1)
     row = next(line for line in lines if line.startswith("| H-Indep-R |"))
     assert row.startswith(f"| H-Indep-R | {n} | {100 * 2 / n:.2f}% |")
+
+
+def test_the_committed_grid_meets_the_physical_targets() -> None:
+    """Issue 19's targets, on the committed corrected grid's report (which make test checks
+    against its records): rebounds under 1% of the steps, env2 H-Away-R's initial datasets'
+    1-s y spread at most 0.08 m, and the residual in open space the noise's (0.05 m)."""
+    import pandas as pd
+
+    frame = pd.read_csv(RECORDS.parent / "report" / "human_motion.csv")
+    assert frame["n_steps"].sum() > 10000
+    assert frame["n_rebound"].sum() / frame["n_steps"].sum() < 0.01
+    away = frame[(frame["env"] == "env2") & (frame["human"] == "away_robot")]
+    assert (away["dataset_std_dy"] <= 0.08).all()
+    open_space = frame["residual_std_y_open"].to_numpy()
+    assert np.all(np.abs(open_space - 0.05) < 0.01)

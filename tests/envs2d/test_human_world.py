@@ -13,6 +13,7 @@ from envs2d.environment import Environment
 from envs2d.grid import Grid
 from envs2d.human_qp import HumanQPError, position_bounds
 from envs2d.world import StepTrajectory, World, WorldParams
+from tests.envs2d.test_world import _obstacle_distance
 
 #: The human of the first corrected profile: no bound, no obstacle, open loop.
 UNAWARE = dataclasses.replace(
@@ -49,14 +50,6 @@ def _run(
     world = World(environment, behaviour, np.random.default_rng(seed), params)
     world.reset(start, (0.0, 0.0), robot, (0.0, 0.0))
     return [world.step((0.0, 0.0)) for _ in range(n_steps)]
-
-
-def _obstacle_distance(positions: np.ndarray, environment: Environment, grid: Grid) -> np.ndarray:
-    box = environment.obstacle_box(grid)
-    zero = np.zeros(len(positions))
-    dx = np.maximum.reduce([box.x0 - positions[:, 0], zero, positions[:, 0] - box.x1])
-    dy = np.maximum.reduce([box.y0 - positions[:, 1], zero, positions[:, 1] - box.y1])
-    return np.hypot(dx, dy)
 
 
 def _largest_retreat(distances: np.ndarray) -> float:
