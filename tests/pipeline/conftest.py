@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, cast
@@ -39,3 +40,11 @@ def tiny_sweep(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str]:
     root = tmp_path_factory.mktemp("tiny")
     proc = run_sweep(root / "results", "hydra.launcher.n_jobs=2", cwd=root)
     return root / "results", proc.stdout
+
+
+@pytest.fixture
+def finished(tiny_sweep: tuple[Path, str], tmp_path: Path) -> Path:
+    """A private copy of a complete tiny sweep, free to tamper with."""
+    copy = tmp_path / "results"
+    shutil.copytree(tiny_sweep[0], copy)
+    return copy

@@ -26,6 +26,13 @@ CONF = REPO / "conf"
 TINY_KEYS = tuple(
     ("env1", "indep", planner, trial) for planner in ("ca", "casi_06") for trial in (0, 1)
 )
+
+
+def tiny_trial_dir(results: Path, planner: str, trial: int) -> Path:
+    """The folder of one trial of the tiny experiment (env1, indep) under ``results``."""
+    return trial_dir(results, TrialKey("env1", "indep", planner, trial))
+
+
 #: Longest a tiny sweep may take before the test fails instead of hanging.
 SWEEP_TIMEOUT_S = 240
 

@@ -34,7 +34,6 @@ from records import (
     RUNNING_FILE,
     STATUS_FAILED,
     STATUS_OK,
-    TrialKey,
     trial_dir,
 )
 from tests.pipeline.sweeping import (
@@ -49,6 +48,7 @@ from tests.pipeline.sweeping import (
     summary,
     sweep_command,
     sweep_env,
+    tiny_trial_dir,
     trial_command,
 )
 
@@ -56,18 +56,6 @@ from tests.pipeline.sweeping import (
 READER_TIMEOUT_S = 60
 #: Address space given to a reader subprocess: a reader that reads /dev/zero whole dies of it.
 READER_MEMORY = 2 * 2**30
-
-
-@pytest.fixture
-def finished(tiny_sweep: tuple[Path, str], tmp_path: Path) -> Path:
-    """A private copy of a complete tiny sweep, free to tamper with."""
-    copy = tmp_path / "results"
-    shutil.copytree(tiny_sweep[0], copy)
-    return copy
-
-
-def _directory(results: Path, planner: str, trial: int) -> Path:
-    return trial_dir(results, TrialKey("env1", "indep", planner, trial))
 
 
 def _one_error_line(proc: subprocess.CompletedProcess[str]) -> str:
@@ -135,7 +123,7 @@ def test_a_symlinked_trial_folder_is_refused_and_its_sibling_kept(
     finished: Path, tmp_path: Path
 ) -> None:
     """Item 2: ``ln -s trial_00 trial_01`` made the sweep write trial 1 into trial_00."""
-    sibling, link = _directory(finished, "ca", 0), _directory(finished, "ca", 1)
+    sibling, link = tiny_trial_dir(finished, "ca", 0), tiny_trial_dir(finished, "ca", 1)
     shutil.rmtree(link)
     link.symlink_to(sibling.name)
     before = snapshot(finished)
@@ -161,7 +149,7 @@ def test_a_trial_link_leading_outside_is_one_line_for_a_single_trial(
     traceback before its error."""
     outside = tmp_path / "elsewhere"
     outside.mkdir()
-    link = _directory(finished, "ca", 0)
+    link = tiny_trial_dir(finished, "ca", 0)
     shutil.rmtree(link)
     link.symlink_to(outside)
     line = _one_error_line(run_command(trial_command(finished, "planner=ca", "trial=0"), tmp_path))
@@ -236,7 +224,7 @@ def test_a_sweep_of_one_planner_and_a_single_trial_can_be_analysed(
     one = tmp_path / "one"
     run_sweep(one, "planner=ca", cwd=tmp_path)
     single = tmp_path / "try"  # the README's single trial: one record, no manifest
-    shutil.copytree(_directory(finished, "ca", 0), _directory(single, "ca", 0))
+    shutil.copytree(tiny_trial_dir(finished, "ca", 0), tiny_trial_dir(single, "ca", 0))
     for folder, sentence in (
         (one, "Complete grid: 2 of 2 expected trials ok."),
         (single, "No manifest: analysed the 1 ok trial(s) found"),
@@ -290,7 +278,7 @@ def test_an_unwritable_trial_fails_alone_and_the_sweep_goes_on(
     """Item 5: an OSError writing one trial escaped execute(), was blamed on the OOM killer, and
     ended the sweep without a summary."""
     results = tmp_path / "results"
-    victim = _directory(results, "ca", 1)
+    victim = tiny_trial_dir(results, "ca", 1)
     reason = unwritable(victim)
     proc = run_sweep(results, "hydra.launcher.n_jobs=2", cwd=tmp_path, check=False)
     assert proc.returncode == 1, proc.stderr
@@ -361,9 +349,9 @@ def test_records_that_contradict_themselves_are_refused_by_every_reader(
     """Item 6: a hand-edited summary.reached_goal, an omega_max_judged unlike the record's
     config, and NaN tokens were trusted by status, resume, audit and analysis."""
     reached, judged, nan = (
-        _directory(finished, "ca", 0),
-        _directory(finished, "ca", 1),
-        _directory(finished, "casi_06", 0),
+        tiny_trial_dir(finished, "ca", 0),
+        tiny_trial_dir(finished, "ca", 1),
+        tiny_trial_dir(finished, "casi_06", 0),
     )
     assert json.loads((reached / RECORD_FILE).read_text())["summary"]["reached_goal"] is False
     _edit(reached / RECORD_FILE, lambda d: d["summary"].update(reached_goal=True))
@@ -398,8 +386,8 @@ def test_a_record_that_is_a_device_or_a_pipe_is_one_unreadable_record(
     """Item 7: record.json -> /dev/zero made status eat memory until it died; a named pipe made
     status and analysis hang forever."""
     zero, pipe = (
-        _directory(finished, "ca", 0) / RECORD_FILE,
-        _directory(finished, "ca", 1) / RECORD_FILE,
+        tiny_trial_dir(finished, "ca", 0) / RECORD_FILE,
+        tiny_trial_dir(finished, "ca", 1) / RECORD_FILE,
     )
     zero.unlink()
     zero.symlink_to("/dev/zero")
@@ -528,8 +516,8 @@ def test_records_outside_the_manifest_are_not_a_complete_grid(
     finished: Path, tmp_path: Path
 ) -> None:
     """Item 9: the report said "Complete grid" with records outside the manifest."""
-    extra = _directory(finished, "ca", 7)
-    shutil.copytree(_directory(finished, "ca", 1), extra)
+    extra = tiny_trial_dir(finished, "ca", 7)
+    shutil.copytree(tiny_trial_dir(finished, "ca", 1), extra)
     _edit(extra / RECORD_FILE, lambda d: d["key"].update(trial=7))
     proc = _reader("-m", "analysis", str(finished), cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr

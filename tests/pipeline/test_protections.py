@@ -8,15 +8,12 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import signal
 import subprocess
 import sys
 import threading
 import time
 from pathlib import Path
-
-import pytest
 
 from pipeline.seeds import trial_seed
 from pipeline.status import format_status, sweep_status
@@ -28,10 +25,8 @@ from records import (
     STATUS_FAILED,
     STATUS_OK,
     TRAJECTORY_FILE,
-    TrialKey,
     pairing_problems,
     read_record,
-    trial_dir,
 )
 from tests.pipeline.sweeping import (
     SWEEP_TIMEOUT_S,
@@ -46,22 +41,11 @@ from tests.pipeline.sweeping import (
     summary,
     sweep_command,
     sweep_env,
+    tiny_trial_dir,
     trial_command,
 )
 
 OVERRIDE = "hydra.sweeper.overwrite=true"
-
-
-@pytest.fixture
-def finished(tiny_sweep: tuple[Path, str], tmp_path: Path) -> Path:
-    """A private copy of a complete tiny sweep, free to tamper with."""
-    copy = tmp_path / "results"
-    shutil.copytree(tiny_sweep[0], copy)
-    return copy
-
-
-def _directory(results: Path, planner: str, trial: int) -> Path:
-    return trial_dir(results, TrialKey("env1", "indep", planner, trial))
 
 
 def _single(results: Path, *overrides: str, cwd: Path) -> subprocess.CompletedProcess[str]:
@@ -196,9 +180,11 @@ def test_a_single_trial_over_an_ok_record_of_another_config_refuses(
     assert_unchanged(before)
     replaced = _single(finished, "loop.max_steps=4", OVERRIDE, cwd=tmp_path)
     assert replaced.returncode == 0, replaced.stderr
-    record = json.loads((_directory(finished, "ca", 0) / RECORD_FILE).read_text())
+    record = json.loads((tiny_trial_dir(finished, "ca", 0) / RECORD_FILE).read_text())
     assert record["status"] == STATUS_OK and record["config"]["loop"]["max_steps"] == 4
-    assert_unchanged({p: b for p, b in before.items() if p.parent != _directory(finished, "ca", 0)})
+    assert_unchanged(
+        {p: b for p, b in before.items() if p.parent != tiny_trial_dir(finished, "ca", 0)}
+    )
 
 
 # ---------------------------------------------------------------------------- names
@@ -259,9 +245,9 @@ def test_an_obstacle_over_a_dataset_start_is_refused_before_any_trial(tmp_path: 
 def _tamper(results: Path) -> Path:
     """Three broken trials, temporary files left by a killed write; returns the intact one."""
     garbage, cut, no_summary = (
-        _directory(results, "ca", 0),
-        _directory(results, "ca", 1),
-        _directory(results, "casi_06", 0),
+        tiny_trial_dir(results, "ca", 0),
+        tiny_trial_dir(results, "ca", 1),
+        tiny_trial_dir(results, "casi_06", 0),
     )
     (garbage / TRAJECTORY_FILE).write_bytes(b"PK\x03\x04 garbage")
     data = json.loads((cut / RECORD_FILE).read_text())
@@ -270,7 +256,7 @@ def _tamper(results: Path) -> Path:
     data = json.loads((no_summary / RECORD_FILE).read_text())
     del data["summary"]
     (no_summary / RECORD_FILE).write_text(json.dumps(data))
-    intact = _directory(results, "casi_06", 1)
+    intact = tiny_trial_dir(results, "casi_06", 1)
     (intact / ".record.json.abc123.tmp").write_text('{"status": "ok", "k')
     (results / ".manifest.json.xyz.tmp").write_text("{")
     return intact
@@ -303,7 +289,7 @@ def test_resume_recomputes_records_it_cannot_trust_and_says_why(
 def test_a_record_that_is_a_directory_is_refused_with_its_path(
     finished: Path, tmp_path: Path
 ) -> None:
-    directory = _directory(finished, "ca", 1)
+    directory = tiny_trial_dir(finished, "ca", 1)
     (directory / RECORD_FILE).unlink()
     (directory / RECORD_FILE).mkdir()
     before = snapshot(finished)
@@ -348,7 +334,7 @@ def test_a_killed_worker_gives_its_trial_a_failed_record_and_the_sweep_goes_on(
     """Issue 13, item 6: a worker killed by a signal (as the OOM killer does) ended the sweep
     with TerminatedWorkerError and no summary."""
     results = tmp_path / "results"
-    victim = _directory(results, "ca", 1)
+    victim = tiny_trial_dir(results, "ca", 1)
     killer = WorkerKiller(victim)
     killer.start()
     try:
