@@ -39,10 +39,11 @@ $(STAMP): requirements.lock pyproject.toml
 venv: $(STAMP) ## Create .venv from the pinned set (requirements.lock)
 
 .PHONY: lint
-lint: $(STAMP) ## ruff (lint + format check) and mypy
+lint: $(STAMP) ## ruff (lint + format check), mypy and the import contracts (pyproject.toml)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
 	$(VENV)/bin/mypy
+	$(VENV)/bin/lint-imports --no-cache
 
 .PHONY: format
 format: $(STAMP) ## Apply ruff's formatter and safe fixes
@@ -63,14 +64,14 @@ CONTACT_MARGIN := 0.06
 
 .PHONY: reproduce
 reproduce: $(STAMP) ## The whole study: 1350 trials on local workers, then the analysis (results/paper/)
-	$(PY) -m pipeline.codegen build --jobs $(JOBS)
+	$(PY) -m pipeline.tools.nlp_cache build --jobs $(JOBS)
 	$(PY) -m pipeline.run -m experiment=paper results_dir=$(RESULTS)/paper hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/paper $(RESULTS)/paper/records --force --margin $(CONTACT_MARGIN)
 	$(MAKE) --no-print-directory report UPDATE=1
 
 .PHONY: reproduce-original
 reproduce-original: $(STAMP) ## The whole grid under the original's behaviour (fidelity=original, results/paper_original/)
-	$(PY) -m pipeline.codegen build --jobs $(JOBS) fidelity=original
+	$(PY) -m pipeline.tools.nlp_cache build --jobs $(JOBS) fidelity=original
 	$(PY) -m pipeline.run -m experiment=paper fidelity=original results_dir=$(RESULTS)/paper_original hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/paper_original $(RESULTS)/paper_original/records --force --margin $(CONTACT_MARGIN)
 	$(MAKE) --no-print-directory report UPDATE=1
@@ -80,7 +81,7 @@ ABLATION_RECORDS := solid_obstacles human_qp_box
 
 .PHONY: ablation
 ablation: $(STAMP) ## Every fidelity switch flipped alone on env1+env2 (7560 trials), summaries and report (results/ablation/)
-	$(PY) -m pipeline.ablation --out $(RESULTS)/ablation/runs --jobs $(JOBS)
+	$(PY) -m pipeline.campaign.ablation --out $(RESULTS)/ablation/runs --jobs $(JOBS)
 	$(PY) -m analysis.ablation summarise $(RESULTS)/ablation/runs $(RESULTS)/ablation/summaries
 	$(PY) -m analysis.ablation baseline $(RESULTS)/paper/records $(RESULTS)/ablation/summaries/corrected.csv
 	$(PY) -m analysis.ablation baseline $(RESULTS)/paper_original/records $(RESULTS)/ablation/summaries/original.csv
@@ -164,19 +165,19 @@ smoke: $(STAMP) ## A small sweep (18 trials) and its analysis (results/smoke/)
 
 .PHONY: status
 status: $(STAMP) ## Count the records of a sweep against its manifest (EXP=paper), also while it runs
-	$(PY) -m pipeline.status $(RESULTS)/$(or $(EXP),paper)
+	$(PY) -m pipeline.campaign.status $(RESULTS)/$(or $(EXP),paper)
 
 .PHONY: nlp-cache
 nlp-cache: $(STAMP) ## Compile the planners' NLPs into the on-disk cache (once per machine, ~25 s each)
-	$(PY) -m pipeline.codegen build --jobs $(JOBS)
+	$(PY) -m pipeline.tools.nlp_cache build --jobs $(JOBS)
 
 .PHONY: bench
 bench: $(STAMP) ## Planner and trial benchmark: prints PlanTime, trial wall time, memory
-	$(PY) -m pipeline.bench --jobs $(JOBS)
+	$(PY) -m pipeline.tools.bench --jobs $(JOBS)
 
 .PHONY: bench-sweep
 bench-sweep: nlp-cache ## A fixed 90-trial sweep on 1 and 2 workers: trials/s, speed-up, overhead share
-	$(PY) -m pipeline.bench_sweep
+	$(PY) -m pipeline.tools.bench_sweep
 
 .PHONY: render
 render: $(STAMP) ## Draw every environment with its MDP policy and human rollouts (results/figures/)

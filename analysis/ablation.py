@@ -3,7 +3,8 @@
 Three steps, all pure functions of their inputs plus file I/O:
 
 * ``summarise RUNS SUMMARIES``: one per-trial table (the columns of a report's ``trials.csv``)
-  per run directory under ``RUNS`` (one per switch, written by ``python -m pipeline.ablation``).
+  per run directory under ``RUNS`` (one per switch, written by ``python -m
+  pipeline.campaign.ablation``).
   Only these summaries are committed; the runs' full records are not (docs/fidelity.md gives
   their size).
 * ``baseline RECORDS SUMMARIES/NAME.csv``: the same table of a baseline, ``corrected``

@@ -88,7 +88,7 @@ def evaluation_mismatch(a: pd.DataFrame, b: pd.DataFrame) -> str | None:
     """A warning when PlanTime would pair compiled with interpreted solves, else None.
 
     An interpreted solve gives the same plan as a compiled one but takes several times its
-    PlanTime (:mod:`pipeline.codegen`), so a PlanTime difference between such pairs measures
+    PlanTime (:mod:`pipeline.method.codegen`), so a PlanTime difference between such pairs measures
     the evaluation, not the method. Known only for runs whose records say how they solved
     (:data:`analysis.collect.NLP_COLUMN`).
     """

@@ -33,7 +33,8 @@ from analysis.collect import InputError, gather, write_csv
 from analysis.records import LoadedRecord, NearContacts, load_contacts
 from analysis.tables import order_planners, planner_label
 
-#: Numerical tolerance on the ellipsoid's quadratic form (as :func:`pipeline.ellipsoids.contains`).
+#: Numerical tolerance on the ellipsoid's quadratic form (as
+#: :func:`pipeline.method.ellipsoids.contains`).
 TOLERANCE = 1e-9
 
 

@@ -1,7 +1,7 @@
 """The trial record schema: one definition of every field, shared by writer and reader.
 
 A leaf package (numpy and the standard library only): ``pipeline`` writes trials through it,
-``analysis``, ``pipeline.status`` and the sweeper read them through it.
+``analysis``, ``pipeline.campaign.status`` and the sweeper read them through it.
 
 * :mod:`records.schema` - the frozen dataclasses (trial key, step, collision, summary, record,
   trajectory, manifest), the schema version and the statuses;
@@ -81,6 +81,7 @@ from records.schema import (
     TrialError,
     TrialKey,
     TrialRecord,
+    utc_now,
 )
 from records.text import FLOAT_DIGITS, FLOAT_FORMAT, format_float
 
@@ -145,6 +146,7 @@ __all__ = [
     "record_problems",
     "summarise",
     "trial_dir",
+    "utc_now",
     "write_bytes_atomic",
     "write_manifest",
     "write_record",

@@ -2,7 +2,7 @@
 
 Every record type in :mod:`records.schema` is a frozen dataclass; this module turns one into
 plain JSON values and back, driven by the fields' type hints, so that the writer (``pipeline``)
-and the reader (``analysis``, the sweeper's resume check, ``pipeline.status``) share one
+and the reader (``analysis``, the sweeper's resume check, ``pipeline.campaign.status``) share one
 definition of every field. The rules:
 
 * a field without a default is *required*: always written (``null`` if None), an error if absent;

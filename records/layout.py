@@ -29,7 +29,7 @@ MANIFEST_FILE = "manifest.json"
 SUMMARY_FILE = "sweep_summary.json"
 LOCK_FILE = "sweep.lock"
 RUNNING_FILE = ".running"
-"""A worker's marker of the trial it is running: pid and host (:mod:`pipeline.record`)."""
+"""A worker's marker of the trial it is running: pid and host (:mod:`pipeline.campaign.record`)."""
 TEMP_SUFFIX = ".tmp"
 """Atomic writes go to ``.<name>.<random>.tmp`` in the target's folder, then are renamed."""
 

@@ -2,7 +2,7 @@
 
 This is the one definition of every field (docs/design.md, "The trial record"): ``pipeline``
 builds these objects and writes them with :func:`records.files.write_record`; ``analysis``,
-``pipeline.status`` and the sweeper's resume check read them with
+``pipeline.campaign.status`` and the sweeper's resume check read them with
 :func:`records.files.read_record`. The JSON form follows :mod:`records.codec`: fields without a
 default are always written; fields with a default (for example those added after schema
 version 1, or those a compact copy leaves out) are optional.
@@ -15,6 +15,7 @@ itself (every plan and every list of ellipsoids of one record has the same ``T``
 
 from __future__ import annotations
 
+import datetime as _dt
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -74,6 +75,11 @@ class TrialError:
     type: str
     message: str
     traceback: str
+
+
+def utc_now() -> str:
+    """Current time as ISO 8601 UTC with millisecond precision (the records' timestamps)."""
+    return _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
 
 
 @dataclass(frozen=True)
@@ -262,7 +268,7 @@ class NlpEvaluation:
     """
 
     compiled_steps: int
-    """Solves evaluated from the compiled library (:mod:`pipeline.codegen`)."""
+    """Solves evaluated from the compiled library (:mod:`pipeline.method.codegen`)."""
     interpreted_steps: int
     """Solves evaluated by CasADi's interpreter."""
     reason: str = ""

@@ -1,5 +1,5 @@
 # @package _global_
-# The fixed sweep of `make bench-sweep` (pipeline/bench_sweep.py): every environment, behaviour
+# The fixed sweep of `make bench-sweep` (pipeline/tools/bench_sweep.py): every environment, behaviour
 # and planner of the paper's grid, 2 trials each = 90 trials, run once on 1 and once on 2 workers.
 #   python -m pipeline.run -m experiment=bench results_dir=/tmp/bench
 experiment_name: bench

@@ -1,4 +1,4 @@
-# Ellipsoidal reachability (S4). Keys mirror pipeline.ellipsoids.ReachabilityParams; the step
+# Ellipsoidal reachability (S4). Keys mirror pipeline.method.ellipsoids.ReachabilityParams; the step
 # duration and the horizon are the robot's (robot.dt, robot.horizon).
 beta: 2.0                         # S3 confidence scaling
 l_mu: [0.05, 0.05]                # S4 Lipschitz constants L_mu (set by hand, as in the original)

@@ -20,7 +20,8 @@ class TrialSweeperConf:
     # Trials handed to the launcher at once, as chunk jobs (None: all), with a progress line
     # after each batch; progress is also reported while the jobs run.
     max_batch_size: Optional[int] = None  # noqa: UP045
-    # One job per chunk of trials (pipeline/chunks.py): the planners of one (env, behaviour,
+    # One job per chunk of trials (pipeline/campaign/chunks.py): the planners of one (env,
+    # behaviour,
     # trial) run in one process and share the initial dataset and GP fit; false: one per trial.
     chunking: bool = True
     # Skip trials whose ok record exists for the same config (resume).

@@ -1,9 +1,10 @@
 """The study's sweeper: Hydra's basic sweeper plus pre-flight, lock, manifest, resume, recovery.
 
 Before any trial starts it composes the config of every job and validates it with
-:func:`pipeline.config.build_settings` (a bad override fails here, naming the file, key and
+:func:`pipeline.settings.config.build_settings` (a bad override fails here, naming the file, key and
 value), and checks the launch options. Then, holding the results folder's lock
-(:mod:`pipeline.lock`: a second sweep into the folder refuses at once, naming the holder), it
+(:mod:`pipeline.campaign.lock`: a second sweep into the folder refuses at once, naming the holder),
+it
 
 * refuses, naming the differing keys, a sweep whose config differs from the folder's manifest
   (other than by the trials it adds) or that would replace an ``ok`` record computed with
@@ -21,7 +22,8 @@ run.
 Composing 1350 configs one by one costs most of a minute, so jobs that differ only in ``trial``
 share one composition: the trial index changes nothing else in the config.
 
-The launcher gets one job per *chunk* of trials (:mod:`pipeline.chunks`): the three planners
+The launcher gets one job per *chunk* of trials (:mod:`pipeline.campaign.chunks`): the three
+planners
 of an (environment, behaviour, trial) run back to back in one process and share the initial
 dataset and GP fit, and a job's set-up is paid once per chunk instead of once per trial. The
 chunks' trial configs are the ones composed here; each trial still writes its own record.
@@ -29,7 +31,8 @@ Progress is reported while the jobs run, from the records that appear.
 
 A worker process that dies (SIGKILL, out of memory) ends the launcher's batch: the trials that
 finished keep their records, the one whose worker died gets a ``failed`` record naming the
-signal (its running marker, :func:`pipeline.record.running`, says which it was), and the sweep
+signal (its running marker, :func:`pipeline.campaign.record.running`, says which it was), and the
+sweep
 goes on. A sweep with any failed trial exits 1 after its summary.
 """
 
@@ -58,9 +61,13 @@ from omegaconf import OmegaConf
 
 import records
 from envs2d.validation import ConfigError
-from pipeline import chunks, lock
-from pipeline import record as rec
-from pipeline.config import (
+from pipeline.campaign import chunks, lock
+from pipeline.campaign import record as rec
+from pipeline.campaign.manifest import manifest_conflicts, merged, new_manifest, shared_config
+from pipeline.campaign.progress import progress_text
+from pipeline.campaign.provenance import code_version, provenance_warning, utc_now
+from pipeline.campaign.runner import OVERWRITE_OPTION, overwrite_problem
+from pipeline.settings.config import (
     AT_LEAST_ONE,
     POSITIVE,
     Range,
@@ -71,10 +78,6 @@ from pipeline.config import (
     group_sources,
     searched_dirs,
 )
-from pipeline.manifest import manifest_conflicts, merged, new_manifest, shared_config
-from pipeline.progress import progress_text
-from pipeline.provenance import code_version, provenance_warning, utc_now
-from pipeline.run import OVERWRITE_OPTION, overwrite_problem
 from records import TrialKey
 
 log = logging.getLogger(__name__)
@@ -619,7 +622,7 @@ class TrialSweeper(BasicSweeper):
         self, trials: Sequence[PlannedTrial], error: BaseException, since: float, workers: int
     ) -> list[JobOutcome]:
         """A worker died and the launcher gave up the trials: keep what finished, find the
-        trial(s) that were running (their markers, :func:`pipeline.record.running`), go on.
+        trial(s) that were running (their markers, :func:`pipeline.campaign.record.running`), go on.
 
         One trial given, or one trial running: that trial's worker died; it gets a ``failed``
         record naming the signal. Several running (a dying worker takes the batch's other

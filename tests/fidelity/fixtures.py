@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from pipeline.gp import GPY_INFERENCE_JITTER, GPHyperparameters, GPPosterior, PosteriorJitter
+from pipeline.method.gp import GPY_INFERENCE_JITTER, GPHyperparameters, GPPosterior, PosteriorJitter
 
 DATA = Path(__file__).parent / "data"
 
@@ -55,7 +55,8 @@ ORIGINAL_JITTER = PosteriorJitter(GPY_INFERENCE_JITTER, GPY_INFERENCE_JITTER, NO
 
 
 def original_posterior(tag: str) -> GPPosterior:
-    """The posterior the original's MPC embeds right after the fit, rebuilt by pipeline.gp."""
+    """The posterior the original's MPC embeds right after the fit, rebuilt by
+    pipeline.method.gp."""
     z, y = dataset(tag)
     return GPPosterior(z, y, original_hyperparameters(tag), jitter=ORIGINAL_JITTER)
 

@@ -9,8 +9,8 @@ import pytest
 from analysis.audit import audit_records
 from analysis.collect import gather
 from analysis.compact import compact_directory
-from pipeline.config import build_settings
-from pipeline.trial import execute
+from pipeline.campaign.record import execute
+from pipeline.settings.config import build_settings
 from tests.pipeline.conftest import compose_plain
 
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pipeline.gp import (
+from pipeline.method.gp import (
     GPPosterior,
     PosteriorJitter,
     fit_hyperparameters,

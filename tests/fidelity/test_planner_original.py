@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 import pytest
 
-from pipeline.config import build_settings
-from pipeline.planner import Planner, RecedingHorizon
+from pipeline.method.planner import Planner, RecedingHorizon
+from pipeline.settings.config import build_settings
 from tests.fidelity.fixtures import DATASETS, load, original_posterior
 from tests.pipeline.conftest import compose_plain
 
@@ -80,7 +80,7 @@ def test_first_solve(tag: str, env: str, human: str, block: str) -> None:
     assert result.objective == pytest.approx(fixture["objective"], rel=1e-6)
 
 
-#: The original's row names (first_solve fixtures) -> ours (pipeline.planner).
+#: The original's row names (first_solve fixtures) -> ours (pipeline.method.planner).
 _ROW_NAMES = {
     "u_bd_i=0_dim=1": "control[t=1,y]",
     "pR_dyn_t-1_vs_t0_dim=1": "dynamics_position[t=1,y]",
@@ -125,7 +125,7 @@ def test_infeasible_control_is_executed_under_the_original_fallback() -> None:
 
 
 def _infeasible_result(control: np.ndarray) -> Any:
-    from pipeline.planner import PlanResult
+    from pipeline.method.planner import PlanResult
 
     zeros = np.zeros((4, 2))
     return PlanResult(

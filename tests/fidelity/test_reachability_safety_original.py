@@ -14,9 +14,9 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from pipeline.ellipsoids import ReachabilityParams, predict_horizon, to_numpy
-from pipeline.gp import GPPosterior
-from pipeline.safety import (
+from pipeline.method.ellipsoids import ReachabilityParams, predict_horizon, to_numpy
+from pipeline.method.gp import GPPosterior
+from pipeline.method.safety import (
     SafetyParams,
     ca_constraint,
     si_constraints,
@@ -90,7 +90,7 @@ def test_corrected_ellipsoids_differ_only_by_the_exact_radius(tag: str) -> None:
 @pytest.mark.parametrize("tag", TAGS)
 def test_power_iteration_radius_steps(tag: str) -> None:
     """The power-iteration r^2 of every propagation step equals the original's."""
-    from pipeline.ellipsoids import squared_radius, squared_radius_power_iteration
+    from pipeline.method.ellipsoids import squared_radius, squared_radius_power_iteration
 
     for step in load(f"reachability_{tag}")["propagation_steps"]:
         shape = np.array(step["input_shape_Q"])
@@ -110,7 +110,7 @@ def _safety_values(tag: str, omega: str, jitter: float) -> dict[str, list[Any]]:
         position = ca.DM(entry["pR"])
         e_p = (np.array(reach["Ep_centres"][t]), np.array(reach["Ep_shapes"][t]))
         e_v = (np.array(reach["Ev_centres"][t]), np.array(reach["Ev_shapes"][t]))
-        from pipeline.ellipsoids import Ellipsoid
+        from pipeline.method.ellipsoids import Ellipsoid
 
         c_ca = ca_constraint(position, Ellipsoid(*e_p), jitter)
         si = si_constraints(ca.DM(entry["vR_planner"]), Ellipsoid(*e_v), params.rho)

@@ -23,10 +23,10 @@ import pytest
 
 from envs2d.dataset import DatasetParams, initial_dataset
 from envs2d.world import World, WorldParams
-from pipeline.config import TrialSettings, build_settings
-from pipeline.fidelity import original_robot_step
-from pipeline.metrics import hermite_path, judge_step_original
-from pipeline.safety import SafetyParams, impact_potential
+from pipeline.loop.execution import original_robot_step
+from pipeline.method.metrics import hermite_path, judge_step_original
+from pipeline.method.safety import SafetyParams, impact_potential
+from pipeline.settings.config import TrialSettings, build_settings
 from tests.fidelity.fixtures import DATA, load
 from tests.pipeline.conftest import compose_plain
 

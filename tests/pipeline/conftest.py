@@ -11,7 +11,7 @@ import pytest
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from pipeline.config import TrialSettings, build_settings
+from pipeline.settings.config import TrialSettings, build_settings
 from tests.pipeline.sweeping import run_sweep
 
 CONF_DIR = Path(__file__).resolve().parents[2] / "conf"

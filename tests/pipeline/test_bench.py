@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from pipeline import bench
+from pipeline.tools import bench
 
 
 def test_bench_announces_its_trials_and_reports_progress(

@@ -8,9 +8,9 @@ from collections.abc import Callable
 from typing import Any
 
 import records
-from pipeline.bench_sweep import COMMITTED_TRIALS, RESULT_COLUMNS, _result_row, compare
-from pipeline.config import TrialSettings
-from pipeline.trial import execute
+from pipeline.campaign.record import execute
+from pipeline.settings.config import TrialSettings
+from pipeline.tools.bench_sweep import COMMITTED_TRIALS, RESULT_COLUMNS, _result_row, compare
 
 INTEGER = {"seed", "n_itr", "n_collisions", "n_safe_collisions", "n_unsafe_collisions", "trial"}
 TEXT = {"env", "human", "planner", "status"}

@@ -9,12 +9,12 @@ from functools import cache
 import numpy as np
 import pytest
 
-from pipeline.config import build_settings
-from pipeline.ellipsoids import ReachabilityParams, contains
-from pipeline.gp import GPHyperparameters, GPPosterior
-from pipeline.planner import DIM, Planner, PlannerSpec
-from pipeline.safety import SafetyParams
-from pipeline.trial import run_trial
+from pipeline.loop.trial import run_trial
+from pipeline.method.ellipsoids import ReachabilityParams, contains
+from pipeline.method.gp import GPHyperparameters, GPPosterior
+from pipeline.method.planner import DIM, Planner, PlannerSpec
+from pipeline.method.safety import SafetyParams
+from pipeline.settings.config import build_settings
 from tests.pipeline.conftest import compose_plain
 
 ROBOT_START = np.array([0.3, 0.2])
@@ -145,7 +145,7 @@ def test_noise_aware_ellipsoids_contain_the_latent_ones(seed: int) -> None:
 
 
 def _as_ellipsoid(centre: np.ndarray, shape: np.ndarray):  # type: ignore[no-untyped-def]
-    from pipeline.ellipsoids import Ellipsoid
+    from pipeline.method.ellipsoids import Ellipsoid
 
     return Ellipsoid(centre=centre.ravel(), shape=shape)
 

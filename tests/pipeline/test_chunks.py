@@ -1,4 +1,5 @@
-"""Chunks of trials per launcher job (pipeline.chunks): whole units, balanced, exact configs."""
+"""Chunks of trials per launcher job (pipeline.campaign.chunks): whole units, balanced, exact
+configs."""
 
 from __future__ import annotations
 
@@ -8,7 +9,7 @@ import pytest
 from hydra.core.override_parser.overrides_parser import OverridesParser
 
 import records
-from pipeline import chunks
+from pipeline.campaign import chunks
 from tests.pipeline.conftest import compose_plain
 
 

@@ -12,9 +12,9 @@ import pytest
 from envs2d.behaviour import BehaviourError
 from envs2d.validation import ConfigError
 from hydra_plugins.casi_sweeper.sweeper import batch_line, finished_line, written_line
-from pipeline.config import COMMAND_LINE, SettingsError, blame, group_sources
-from pipeline.progress import duration_text, progress_text
-from pipeline.run import interpreted_text
+from pipeline.campaign.progress import duration_text, progress_text
+from pipeline.campaign.runner import interpreted_text
+from pipeline.settings.config import COMMAND_LINE, SettingsError, blame, group_sources
 from tests.pipeline.sweeping import REPO, run_sweep, sweep_env
 
 TIMEOUT_S = 240

@@ -1,4 +1,5 @@
-"""Compiled NLP functions (pipeline.codegen): same results, one build per key, safe fallbacks.
+"""Compiled NLP functions (pipeline.method.codegen): same results, one build per key, safe
+fallbacks.
 
 The planner libraries are compiled with ``-O0`` here (seconds, not the half minute of ``-O2``):
 the generated C is the same, and without fused multiply-add (``-ffp-contract=off``) no
@@ -22,10 +23,10 @@ import numpy as np
 import pytest
 
 import records
-from pipeline.codegen import CodegenOptions, FunctionLibrary, compile_all, library_key
-from pipeline.config import SettingsError, build_settings
-from pipeline.planner import Planner, PlannerSpec, PlanResult
-from pipeline.safety import SafetyParams
+from pipeline.method.codegen import CodegenOptions, FunctionLibrary, compile_all, library_key
+from pipeline.method.planner import Planner, PlannerSpec, PlanResult
+from pipeline.method.safety import SafetyParams
+from pipeline.settings.config import SettingsError, build_settings
 from tests.pipeline.conftest import compose_plain
 from tests.pipeline.test_planner import HUMAN_START, ROBOT_START, _posterior
 
@@ -169,7 +170,7 @@ def test_concurrent_processes_compile_a_library_once(
     script = textwrap.dedent(
         f"""
         import casadi as ca
-        from pipeline.codegen import CodegenOptions, FunctionLibrary
+        from pipeline.method.codegen import CodegenOptions, FunctionLibrary
         x = ca.SX.sym("x", 2)
         options = CodegenOptions(mode="auto", cache_dir={str(cache)!r},
                                  compiler={str(compiler)!r}, wait=True)

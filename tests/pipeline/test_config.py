@@ -11,8 +11,8 @@ import pytest
 
 from envs2d.grid import Grid
 from envs2d.validation import ConfigError
-from pipeline.config import SETTING_RANGES, SettingsError, build_settings, group_sources
-from pipeline.seeds import trial_seed
+from pipeline.loop.seeds import trial_seed
+from pipeline.settings.config import SETTING_RANGES, SettingsError, build_settings, group_sources
 from tests.pipeline.conftest import CONF_DIR, compose_plain
 
 ENVS = sorted(p.stem for p in (CONF_DIR / "env").glob("*.yaml"))
@@ -180,7 +180,8 @@ def _numeric_leaves(node: object, prefix: str = "") -> list[str]:
 
 
 def test_every_numeric_setting_has_a_range() -> None:
-    """A numeric setting added without a range fails here (pipeline.config.SETTING_RANGES)."""
+    """A numeric setting added without a range fails here
+    (pipeline.settings.config.SETTING_RANGES)."""
     plain = compose_plain()
     checked_elsewhere = {"seed", "trial", "n_trials"}  # build_settings checks them itself
     groups = [g for g in plain if isinstance(plain[g], dict) and g not in ("env", "human")]

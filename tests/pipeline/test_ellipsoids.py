@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from pipeline.ellipsoids import (
+from pipeline.method.ellipsoids import (
     EIGEN_SMOOTHING,
     Ellipsoid,
     EllipsoidExpr,

@@ -12,7 +12,7 @@ from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel, WhiteKernel
 
-from pipeline.gp import (
+from pipeline.method.gp import (
     NOISE_JITTER,
     GPHyperparameters,
     GPPosterior,

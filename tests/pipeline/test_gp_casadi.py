@@ -9,8 +9,8 @@ from numpy.typing import NDArray
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import RBF, ConstantKernel
 
-from pipeline.gp import GPHyperparameters, GPPosterior, fit_hyperparameters
-from pipeline.gp_casadi import CasadiGP
+from pipeline.method.gp import GPHyperparameters, GPPosterior, fit_hyperparameters
+from pipeline.method.gp_casadi import CasadiGP
 
 FloatArray = NDArray[np.float64]
 

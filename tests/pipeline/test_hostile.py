@@ -22,11 +22,11 @@ from typing import Any
 import pytest
 
 import records
-from pipeline import lock
-from pipeline import run as pipeline_run
-from pipeline.config import SettingsError, TrialSettings
-from pipeline.provenance import git_state
-from pipeline.status import format_status, sweep_status
+from pipeline.campaign import lock
+from pipeline.campaign import runner as pipeline_run
+from pipeline.campaign.provenance import git_state
+from pipeline.campaign.status import format_status, sweep_status
+from pipeline.settings.config import SettingsError, TrialSettings
 from records import (
     LOCK_FILE,
     MANIFEST_FILE,
@@ -393,7 +393,7 @@ def test_a_record_that_is_a_device_or_a_pipe_is_one_unreadable_record(
     zero.symlink_to("/dev/zero")
     pipe.unlink()
     os.mkfifo(pipe)
-    status = _reader("-m", "pipeline.status", str(finished), cwd=tmp_path)
+    status = _reader("-m", "pipeline.campaign.status", str(finished), cwd=tmp_path)
     assert status.returncode == 0, status.stderr
     assert status.stdout.count("is not a regular file (a pipe, socket or device); not read") == 2
     analysis = _reader("-m", "analysis", str(finished), cwd=tmp_path)
@@ -439,7 +439,7 @@ def test_a_sweep_without_git_warns_and_the_report_flags_it(tmp_path: Path) -> No
 
 
 def test_a_dirty_tree_is_a_warning(tmp_path: Path) -> None:
-    from pipeline.provenance import provenance_warning  # new in issue 20
+    from pipeline.campaign.provenance import provenance_warning  # new in issue 20
 
     subprocess.run(["git", "init", "-q", str(tmp_path)], check=True)
     env = {"GIT_AUTHOR_NAME": "t", "GIT_AUTHOR_EMAIL": "t@t", "GIT_COMMITTER_NAME": "t"}

@@ -1,4 +1,4 @@
-"""The results folder's lock (pipeline.lock): one holder, named; stale files taken over."""
+"""The results folder's lock (pipeline.campaign.lock): one holder, named; stale files taken over."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.lock import ResultsLocked, acquire, holding
+from pipeline.campaign.lock import ResultsLocked, acquire, holding
 from records import LOCK_FILE
 
 
@@ -33,7 +33,7 @@ def test_a_lock_left_by_a_killed_process_is_taken_over(tmp_path: Path) -> None:
     script = (
         "import os, sys\n"
         "from pathlib import Path\n"
-        "from pipeline.lock import acquire\n"
+        "from pipeline.campaign.lock import acquire\n"
         "acquire(Path(sys.argv[1]))\n"
         "os._exit(0)  # no release: as if killed\n"
     )

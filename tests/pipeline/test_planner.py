@@ -8,9 +8,9 @@ from functools import cache
 import numpy as np
 import pytest
 
-from pipeline.ellipsoids import contains
-from pipeline.gp import GPHyperparameters, GPPosterior
-from pipeline.planner import (
+from pipeline.method.ellipsoids import contains
+from pipeline.method.gp import GPHyperparameters, GPPosterior
+from pipeline.method.planner import (
     DIM,
     Planner,
     PlannerSpec,
@@ -18,7 +18,7 @@ from pipeline.planner import (
     RecedingHorizon,
     rollout,
 )
-from pipeline.safety import (
+from pipeline.method.safety import (
     SafetyParams,
     ca_constraint,
     impact_potential,

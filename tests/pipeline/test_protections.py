@@ -15,8 +15,8 @@ import threading
 import time
 from pathlib import Path
 
-from pipeline.seeds import trial_seed
-from pipeline.status import format_status, sweep_status
+from pipeline.campaign.status import format_status, sweep_status
+from pipeline.loop.seeds import trial_seed
 from records import (
     LOCK_FILE,
     MANIFEST_FILE,

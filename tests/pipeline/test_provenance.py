@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from pipeline.provenance import git_state
+from pipeline.campaign.provenance import git_state
 
 pytestmark = pytest.mark.skipif(shutil.which("git") is None, reason="needs git")
 

@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from pipeline.ellipsoids import (
+from pipeline.method.ellipsoids import (
     Ellipsoid,
     EllipsoidExpr,
     ReachabilityParams,
@@ -17,7 +17,7 @@ from pipeline.ellipsoids import (
     to_numpy,
     workspace_constraints,
 )
-from pipeline.safety import (
+from pipeline.method.safety import (
     SafetyParams,
     ca_constraint,
     impact_potential,
@@ -239,7 +239,7 @@ def test_safety_functions_symbolic_equals_numeric(symbol_type: Any) -> None:
 def test_planner_constraints_have_finite_derivatives_at_isotropic_shapes() -> None:
     """The S6 constraint set, built from decision variables, has finite gradient and Hessian at a
     point where every ellipsoid is a disc (repeated eigenvalues) and ``A = 0`` (zero linear
-    velocity part): the two guards of :mod:`pipeline.ellipsoids` at work."""
+    velocity part): the two guards of :mod:`pipeline.method.ellipsoids` at work."""
     params = ReachabilityParams()
     safety = SafetyParams(omega_max=0.6)
     robot_positions = ca.MX.sym("pR", params.horizon, 2)  # pR^1..pR^T (decision variables)

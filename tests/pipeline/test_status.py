@@ -1,4 +1,4 @@
-"""``python -m pipeline.status``: records counted against the manifest (S9)."""
+"""``python -m pipeline.campaign.status``: records counted against the manifest (S9)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 
 import records
-from pipeline.manifest import new_manifest
-from pipeline.provenance import utc_now
-from pipeline.status import format_status, main, sweep_status
+from pipeline.campaign.manifest import new_manifest
+from pipeline.campaign.provenance import utc_now
+from pipeline.campaign.status import format_status, main, sweep_status
 from records import TrialKey
 from tests.analysis import synthetic
 

@@ -22,11 +22,11 @@ import pytest
 from envs2d.dataset import initial_dataset
 from envs2d.grid import Grid
 from envs2d.mdp import solve_policy
-from pipeline import record as rec
-from pipeline.config import TrialSettings, build_settings
-from pipeline.seeds import trial_generators, trial_seed
-from pipeline.status import sweep_status
-from pipeline.trial import run_trial
+from pipeline.campaign import record as rec
+from pipeline.campaign.status import sweep_status
+from pipeline.loop.seeds import trial_generators, trial_seed
+from pipeline.loop.trial import run_trial
+from pipeline.settings.config import TrialSettings, build_settings
 from records import (
     BOOKKEEPING_KEYS,
     LOCK_FILE,
@@ -101,7 +101,7 @@ def test_sweep_prints_progress_but_not_the_launchers_per_job_lines(
 def test_status_of_a_finished_sweep(tiny_sweep: tuple[Path, str]) -> None:
     results, _ = tiny_sweep
     proc = subprocess.run(
-        [sys.executable, "-m", "pipeline.status", str(results), "--json"],
+        [sys.executable, "-m", "pipeline.campaign.status", str(results), "--json"],
         capture_output=True,
         text=True,
         timeout=60,

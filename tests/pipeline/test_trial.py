@@ -10,12 +10,13 @@ import numpy as np
 import pytest
 
 import records
-from pipeline import record as rec
-from pipeline import trial
-from pipeline.config import TrialSettings
-from pipeline.metrics import judge_step
-from pipeline.safety import SafetyParams
-from pipeline.trial import TrialOutcome, execute, run_trial
+from pipeline.campaign import record as rec
+from pipeline.campaign.record import execute
+from pipeline.loop import trial
+from pipeline.loop.trial import TrialOutcome, run_trial
+from pipeline.method.metrics import judge_step
+from pipeline.method.safety import SafetyParams
+from pipeline.settings.config import TrialSettings
 
 SettingsFor = Callable[..., TrialSettings]
 
@@ -23,7 +24,7 @@ SettingsFor = Callable[..., TrialSettings]
 @pytest.fixture(scope="module")
 def env1_indep(tmp_path_factory: pytest.TempPathFactory) -> dict[str, TrialOutcome]:
     """The issue's reference trials: env1 / indep / trial 0 under CA and CASI 0.6."""
-    from pipeline.config import build_settings
+    from pipeline.settings.config import build_settings
     from tests.pipeline.conftest import compose_plain
 
     out = {}
@@ -108,7 +109,7 @@ def test_warm_start_starts_each_solve_from_the_shifted_stored_plan(
 ) -> None:
     """S6.1: ``solver.warm_start`` (off by default) starts every solve after the first from the
     stored plan shifted by one with u = 0 appended; off, every solve starts from the QP."""
-    from pipeline.planner import Planner
+    from pipeline.method.planner import Planner
 
     guesses: list[np.ndarray | None] = []
     controls: list[np.ndarray] = []
@@ -166,7 +167,7 @@ def test_planners_share_seed_and_initial_data(settings_for: SettingsFor) -> None
 @pytest.fixture
 def no_shared_models(monkeypatch: pytest.MonkeyPatch) -> None:
     """No initial model cached by an earlier test of this process."""
-    monkeypatch.setattr("pipeline.trial._INITIAL_MODELS", OrderedDict())
+    monkeypatch.setattr("pipeline.loop.trial._INITIAL_MODELS", OrderedDict())
 
 
 @pytest.mark.usefixtures("no_shared_models")
@@ -240,7 +241,7 @@ def test_failing_trial_leaves_failed_record(
     def explode(*args: object, **kwargs: object) -> None:
         raise RuntimeError("planner exploded on purpose")
 
-    monkeypatch.setattr("pipeline.trial.initial_dataset", explode)
+    monkeypatch.setattr("pipeline.loop.trial.initial_dataset", explode)
     settings = settings_for("trial=2")
     record = execute(settings)
     assert record.status == "failed"
@@ -298,7 +299,7 @@ def test_resume_without_stored_trajectory(settings_for: SettingsFor) -> None:
 
 
 def test_run_one_skips_done_trials_unless_told(settings_for: SettingsFor) -> None:
-    from pipeline.run import run_one
+    from pipeline.campaign.runner import run_one
 
     settings = settings_for("loop.max_steps=1", "trial=4")
     assert run_one(settings)["status"] == "ok"

@@ -1,7 +1,7 @@
 """Where a sweep stands: its records counted against its manifest (S9).
 
-    python -m pipeline.status DIR            (or: make status EXP=paper)
-    python -m pipeline.status DIR --json     (the same, machine-readable)
+    python -m pipeline.campaign.status DIR            (or: make status EXP=paper)
+    python -m pipeline.campaign.status DIR --json     (the same, machine-readable)
 
 It only reads: ``DIR/manifest.json``, each expected trial's ``record.json`` and
 ``trajectory.npz`` and ``DIR/sweep_summary.json``. Records are written atomically
@@ -52,7 +52,7 @@ from pathlib import Path
 from typing import Any
 
 import records
-from pipeline.manifest import read_manifest
+from pipeline.campaign.manifest import read_manifest
 
 #: States of an expected trial, in display order.
 STATES = ("ok", "failed", "pending", "missing", "unreadable")
@@ -356,7 +356,7 @@ def format_status(status: SweepStatus) -> str:
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line: print the status of a sweep; exit 2 without a manifest."""
     parser = argparse.ArgumentParser(
-        prog="python -m pipeline.status", description=__doc__.split("\n")[0]
+        prog="python -m pipeline.campaign.status", description=__doc__.split("\n")[0]
     )
     parser.add_argument("results_dir", type=Path, help="the sweep's results folder")
     parser.add_argument("--json", action="store_true", help="print JSON instead of a table")

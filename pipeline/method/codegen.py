@@ -23,14 +23,13 @@ and run reuses them:
 * without a C compiler (or with ``codegen.mode=off``) everything stays interpreted: the pure
   CasADi fallback, slower, same numbers.
 
-``python -m pipeline.codegen`` compiles every NLP the planners of a config need, in parallel, and
-prints how long it took (``make nlp-cache``).
+``python -m pipeline.tools.nlp_cache build`` compiles every NLP the planners of a config need, in
+parallel, and prints how long it took (``make nlp-cache``).
 """
 
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import fcntl
 import functools
 import hashlib
@@ -298,7 +297,7 @@ class FunctionLibrary:
             command = [
                 sys.executable,
                 "-m",
-                "pipeline.codegen",
+                "pipeline.method.codegen",
                 "compile",
                 str(source),
                 str(self.path),
@@ -410,51 +409,6 @@ def _warn_once(message: str) -> None:
 # ---------------------------------------------------------------------------- command line
 
 
-def planner_libraries(overrides: Sequence[str]) -> list[tuple[str, FunctionLibrary]]:
-    """The library of every planner kind and GP buffer size a config uses (the trial's NLPs).
-
-    Empty when the config turns code generation off.
-    """
-    # Imported here: the planner imports this module.
-    from pipeline.bench import PLANNERS, compose_settings
-    from pipeline.planner import Planner
-
-    out = []
-    for name in PLANNERS:
-        settings = compose_settings([f"planner={name}", *overrides])
-        if not settings.codegen.enabled:
-            return []
-        for size in (*settings.gp.buffer_sizes, settings.gp.max_points):
-            spec = dataclasses.replace(settings.planner, gp_max_points=size)
-            functions = Planner(spec).compilable_functions()
-            out.append((f"{name} buffer {size}", FunctionLibrary(functions, settings.codegen)))
-    return out
-
-
-def _build_main(args: argparse.Namespace) -> int:
-    started = time.perf_counter()
-    libraries = planner_libraries(args.overrides)
-    if not any(library.available for _, library in libraries):
-        print("codegen is off or no C compiler was found: nothing to compile")
-        return 0
-    missing = [(label, lib) for label, lib in libraries if not lib.cached]
-    directory = libraries[0][1].options.resolved_cache_dir()
-    print(
-        f"{len(libraries)} NLP libraries in {directory}: {len(libraries) - len(missing)} cached, "
-        f"{len(missing)} to compile, {args.jobs} at a time",
-        flush=True,
-    )
-
-    def report(label: str, seconds: float | None) -> None:
-        print(f"  {label}: {'cached' if seconds is None else f'{seconds:.1f} s'}", flush=True)
-
-    compile_all(missing, args.jobs, report)
-    failed = [label for label, lib in libraries if not lib.cached]
-    wall = time.perf_counter() - started
-    print(f"done in {wall:.1f} s" + (f"; not compiled: {', '.join(failed)}" if failed else ""))
-    return 1 if failed else 0
-
-
 def _compile_main(args: argparse.Namespace) -> int:
     done = compile_library(
         Path(args.source), Path(args.target), args.compiler, args.flags, Path(args.log)
@@ -463,20 +417,18 @@ def _compile_main(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``build [OVERRIDES]``: fill the cache for a config; ``compile``: one background build."""
+    """``compile SOURCE TARGET``: one background build (internal: :meth:`FunctionLibrary`
+    starts it detached). Filling the cache for a config is ``python -m
+    pipeline.tools.nlp_cache``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True)
-    build = commands.add_parser("build", help="compile every NLP the planners of a config use")
-    build.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="compilers at once")
-    build.add_argument("overrides", nargs="*", help="config overrides, e.g. codegen.flags=[-O1]")
     one = commands.add_parser("compile", help="compile one generated source (internal)")
     one.add_argument("source")
     one.add_argument("target")
     one.add_argument("--compiler", default=CodegenOptions.compiler)
     one.add_argument("--flag", dest="flags", action="append", default=[], help="repeatable")
     one.add_argument("--log", required=True, help="the compiler's output if it fails")
-    args = parser.parse_args(argv)
-    return _build_main(args) if args.command == "build" else _compile_main(args)
+    return _compile_main(parser.parse_args(argv))
 
 
 if __name__ == "__main__":

@@ -8,10 +8,12 @@ original it comes from). Every switch is one named key, usable alone on the comm
 
 This module holds only the switches' schema and the small pieces of logic that belong to no
 other module (the original's robot execution). Each switch is applied where its mechanism lives:
-the world (:mod:`envs2d.world`), the dataset (:mod:`envs2d.dataset`), the GP (:mod:`pipeline.gp`),
-the reachability (:mod:`pipeline.ellipsoids`), the safety constraints (:mod:`pipeline.safety`),
-the planner and its fallback (:mod:`pipeline.planner`), the judging of collisions
-(:mod:`pipeline.metrics`); :func:`pipeline.config.build_settings` routes them.
+the world (:mod:`envs2d.world`), the dataset (:mod:`envs2d.dataset`), the GP
+(:mod:`pipeline.method.gp`),
+the reachability (:mod:`pipeline.method.ellipsoids`), the safety constraints
+(:mod:`pipeline.method.safety`),
+the planner and its fallback (:mod:`pipeline.method.planner`), the judging of collisions
+(:mod:`pipeline.method.metrics`); :func:`pipeline.settings.config.build_settings` routes them.
 """
 
 from __future__ import annotations
@@ -19,8 +21,6 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
-
-import numpy as np
 
 #: The allowed values of each two-way switch: (corrected, original).
 CHOICES: dict[str, tuple[str, str]] = {
@@ -106,11 +106,12 @@ class FidelityParams:
     and 1e-5 after every update."""
     surrogate: str = "rescaled"
     """ORIGINAL 6.4: the CASI surrogate reaches IPOPT ``rescaled`` (an equivalent form of the
-    scale of ``C_CA``, pipeline.planner) or in the ``original`` form ``C_SI - max(theta1 C_CA,
+    scale of ``C_CA``, pipeline.method.planner) or in the ``original`` form ``C_SI - max(theta1
+    C_CA,
     theta2 C_CA) <= 0``. Feasibility is judged on the original form either way."""
     nlp_formulation: str = "reduced"
     """ORIGINAL 6.1-6.5: ``reduced`` = 8 scaled controls, dynamics eliminated, E^1 rows checked
-    outside the NLP (pipeline.planner); ``original`` = the original's 24 free variables
+    outside the NLP (pipeline.method.planner); ``original`` = the original's 24 free variables
     (positions, velocities, controls), dynamics and every bound as constraint rows with the
     original's +-1e-6 equality band, the QP guess in all 24 variables, and the original's own
     feasibility check on those rows. Same optimum, different IPOPT paths (and verdicts)."""
@@ -185,31 +186,3 @@ def flip_overrides() -> dict[str, tuple[str, ...]]:
         )
         out[key] = (f"fidelity.{key}={value}", *COMPANION_OVERRIDES.get(key, ()))
     return out
-
-
-def original_robot_step(
-    control: np.ndarray, position_bounds: tuple[float, float], velocity_bound: float, margin: float
-) -> tuple[np.ndarray, tuple[float, float, float]]:
-    """The original's robot execution (ORIGINAL 2.4): float32 control and the clipping box.
-
-    Parameters
-    ----------
-    control : ndarray, shape (2,)
-        The control to execute.
-    position_bounds : (float, float)
-        The robot's position box per axis (S6.1).
-    velocity_bound : float
-        The robot's velocity bound per axis (S6.1).
-    margin : float
-        The original's clipping margin (1e-5).
-
-    Returns
-    -------
-    acceleration : ndarray, shape (2,)
-        The control as the simulator applies it (rounded to float32, as a float64 array).
-    robot_box : (low, high, speed)
-        The clipping box for :meth:`envs2d.world.World.step`.
-    """
-    acceleration = np.asarray(control, dtype=np.float32).astype(np.float64)
-    low, high = position_bounds
-    return acceleration, (low + margin, high - margin, velocity_bound - margin)

@@ -1,4 +1,5 @@
-"""The GP posterior of :mod:`pipeline.gp` as CasADi expressions with the data as parameters (S3).
+"""The GP posterior of :mod:`pipeline.method.gp` as CasADi expressions with the data as parameters
+(S3).
 
 Everything that changes when a pair is added (training inputs, ``alpha``, the factor of
 ``K + sI``, the hyper-parameters) lives in one flat parameter vector of fixed length, laid out in
@@ -44,7 +45,7 @@ import casadi as ca
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from pipeline.gp import VARIANCE_FLOOR, GPPosterior
+from pipeline.method.gp import VARIANCE_FLOOR, GPPosterior
 
 __all__ = ["CasadiGP", "CasadiGPPrediction"]
 
@@ -87,7 +88,7 @@ class _Block:
 
 
 class CasadiGP:
-    """CasADi twin of :class:`pipeline.gp.GPPosterior` with the data as NLP parameters (S3).
+    """CasADi twin of :class:`pipeline.method.gp.GPPosterior` with the data as NLP parameters (S3).
 
     Parameters
     ----------
@@ -97,7 +98,7 @@ class CasadiGP:
         Input and output dimension (S3: 4 and 2).
     variance_floor : float
         Clamp of the latent variance before the square root; must equal the numpy GP's
-        (default :data:`pipeline.gp.VARIANCE_FLOOR`).
+        (default :data:`pipeline.method.gp.VARIANCE_FLOOR`).
 
     Notes
     -----

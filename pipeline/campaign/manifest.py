@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import records
-from pipeline.provenance import code_version, utc_now
+from pipeline.campaign.provenance import code_version, utc_now
 
 #: Config keys that place a trial in the grid; a sweep may add trials along them.
 TRIAL_AXES = frozenset({"env", "human", "planner", "trial"})

@@ -8,7 +8,7 @@ trial):
 
 * a chunk holds whole *units*: the trials that differ only in the planner (the three planners
   of one environment, behaviour and trial index), consecutive, so they run in one process and
-  share the initial dataset and GP fit (S1.5, :func:`pipeline.trial.initial_model`);
+  share the initial dataset and GP fit (S1.5, :func:`pipeline.loop.trial.initial_model`);
 * chunk sizes follow guided self-scheduling: each chunk takes ``1 / (2 x workers)`` of the units
   still unassigned, so the first chunks are large (few jobs, little set-up) and the last ones
   small (every worker finishes at about the same time);

@@ -22,7 +22,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import records
-from pipeline.provenance import utc_now
+from pipeline.campaign.provenance import utc_now
 
 #: Bytes of the lock file read to name its holder (the JSON of :class:`LockHolder` is short).
 _HOLDER_BYTES = 65536

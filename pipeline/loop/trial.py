@@ -2,8 +2,8 @@
 
 :func:`run_trial` is pure computation: settings and a built planner in, a :class:`TrialOutcome`
 (the steps, the summary and the sub-step trajectory, typed by :mod:`records.schema`) out.
-:mod:`pipeline.record` assembles the record and writes it; running a trial safely (a failing
-trial still leaves a ``failed`` record) is :func:`execute`.
+:mod:`pipeline.campaign.record` assembles the record and writes it, and runs a trial safely (a
+failing trial still leaves a ``failed`` record: :func:`pipeline.campaign.record.execute`).
 """
 
 from __future__ import annotations
@@ -23,12 +23,11 @@ from envs2d.dataset import InitialDataset, initial_dataset
 from envs2d.grid import Grid
 from envs2d.mdp import Policy, solve_policy
 from envs2d.world import StepTrajectory, World
-from pipeline import record as rec
-from pipeline.codegen import CodegenOptions
-from pipeline.config import TrialSettings
-from pipeline.ellipsoids import Ellipsoid, contains
-from pipeline.fidelity import original_robot_step
-from pipeline.gp import (
+from pipeline.loop.execution import original_robot_step
+from pipeline.loop.seeds import trial_generators, trial_seed
+from pipeline.method.codegen import CodegenOptions
+from pipeline.method.ellipsoids import Ellipsoid, contains
+from pipeline.method.gp import (
     GPY_INFERENCE_JITTER,
     GPHyperparameters,
     GPPosterior,
@@ -36,10 +35,9 @@ from pipeline.gp import (
     fit_hyperparameters,
     fit_hyperparameters_gpy,
 )
-from pipeline.metrics import judge_step, judge_step_original
-from pipeline.planner import Planner, PlannerSpec, RecedingHorizon, rollout
-from pipeline.provenance import utc_now
-from pipeline.seeds import trial_generators, trial_seed
+from pipeline.method.metrics import judge_step, judge_step_original
+from pipeline.method.planner import Planner, PlannerSpec, RecedingHorizon, rollout
+from pipeline.settings.config import TrialSettings
 
 #: Trajectory arrays written per trial, each ``(n_steps, S + 1, 2)``.
 TRAJECTORY_KEYS = ("human_position", "human_velocity", "robot_position", "robot_velocity")
@@ -47,7 +45,8 @@ TRAJECTORY_KEYS = ("human_position", "human_velocity", "robot_position", "robot_
 
 @dataclass(frozen=True)
 class TrialOutcome:
-    """What one trial computed (S7, S8); :func:`pipeline.record.ok_record` makes it a record."""
+    """What one trial computed (S7, S8); :func:`pipeline.campaign.record.ok_record` makes it a
+    record."""
 
     seed: int
     """The trial's seed (S1.5)."""
@@ -190,7 +189,7 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
     Parameters
     ----------
     settings : TrialSettings
-        Validated settings (:func:`pipeline.config.build_settings`).
+        Validated settings (:func:`pipeline.settings.config.build_settings`).
     planner : Planner, optional
         A built planner to use for every step. By default the process-wide planner of
         ``settings.planner`` whose GP buffer is the smallest that holds the current data
@@ -200,7 +199,7 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
     -------
     TrialOutcome
     """
-    started_at, started = utc_now(), time.perf_counter()
+    started_at, started = records.utc_now(), time.perf_counter()
     key = settings.key
     seed = trial_seed(settings.base_seed, key.env, key.human, key.trial)
     generators = trial_generators(seed)
@@ -384,28 +383,8 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
         summary=summary,
         trajectory=sub_steps,
         started_at=started_at,
-        finished_at=utc_now(),
+        finished_at=records.utc_now(),
         nlp=records.NlpEvaluation(
             compiled_steps=solves[True], interpreted_steps=solves[False], reason=reason
         ),
     )
-
-
-def execute(settings: TrialSettings) -> records.TrialRecord:
-    """Run and write one trial; a trial that raises is written as ``failed``, never lost.
-
-    Returns
-    -------
-    records.TrialRecord
-        The record that was written.
-    """
-    started_at, started = utc_now(), time.perf_counter()
-    try:
-        outcome = run_trial(settings)
-    except Exception as error:  # a failing trial is recorded, the sweep goes on (S9)
-        record = rec.failed_record(settings, error, started_at, time.perf_counter() - started)
-        rec.write_trial(settings, record)
-        return record
-    record = rec.ok_record(settings, outcome)
-    rec.write_trial(settings, record, outcome.trajectory)
-    return record

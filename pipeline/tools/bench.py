@@ -1,10 +1,11 @@
 """Benchmark of the planner and of whole trials, on real trials (``make bench``).
 
-Runs real trials (:func:`pipeline.trial.run_trial`, the same code a sweep runs) of every planner
+Runs real trials (:func:`pipeline.loop.trial.run_trial`, the same code a sweep runs) of every
+planner
 over a spread of environments, behaviours and trial indices in THIS process, as a sweep worker
 would, and prints:
 
-* the compiled NLP libraries (:mod:`pipeline.codegen`): compiled first, if not cached, and
+* the compiled NLP libraries (:mod:`pipeline.method.codegen`): compiled first, if not cached, and
   timed apart from everything else (``codegen.mode=off``: all interpreted);
 * per planner kind: NLP build time (every GP buffer size), first solve of the process,
   median / mean / p90 PlanTime (IPOPT wall time, CasADi ``t_wall_total``, S6.1) and iterations
@@ -28,21 +29,17 @@ import resource  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from collections import defaultdict  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import Any, cast  # noqa: E402
 
 import numpy as np  # noqa: E402
-from hydra import compose, initialize_config_dir  # noqa: E402
-from omegaconf import OmegaConf  # noqa: E402
 
-from pipeline import trial as trial_module  # noqa: E402
-from pipeline.codegen import compile_all, planner_libraries  # noqa: E402
-from pipeline.config import build_settings  # noqa: E402
-from pipeline.progress import progress_text  # noqa: E402
-from pipeline.provenance import environment_info  # noqa: E402
+from pipeline.campaign.progress import progress_text  # noqa: E402
+from pipeline.campaign.provenance import environment_info  # noqa: E402
+from pipeline.loop import trial as trial_module  # noqa: E402
+from pipeline.method.codegen import compile_all  # noqa: E402
+from pipeline.settings.compose import PLANNERS, compose_settings  # noqa: E402
+from pipeline.settings.config import build_settings  # noqa: E402
+from pipeline.tools.nlp_cache import planner_libraries  # noqa: E402
 
-CONF_DIR = Path(__file__).resolve().parent.parent / "conf"
-PLANNERS = ("ca", "casi_06", "casi_03")
 #: (environment, behaviour) conditions benchmarked by default: every env and every behaviour.
 CONDITIONS = (
     ("env1", "indep"),
@@ -54,14 +51,6 @@ CONDITIONS = (
 )
 MS = 1e3
 PERCENTILE = 90.0
-
-
-def compose_settings(overrides: list[str]) -> Any:
-    """Settings of one trial from the project's configs and ``overrides``."""
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=overrides)
-    plain = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
-    return build_settings(plain)
 
 
 def _stats(values: list[float], scale: float = 1.0) -> str:

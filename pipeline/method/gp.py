@@ -9,7 +9,8 @@ Gaussian observation noise of variance ``sn_j^2``. Hyper-parameters are fitted o
 maximising the log marginal likelihood (L-BFGS-B over log-parameters, analytic gradients); after
 that only the posterior is updated as data arrive (S3, S7 e).
 
-The CasADi twin of the posterior is :mod:`pipeline.gp_casadi`; both use :data:`VARIANCE_FLOOR`.
+The CasADi twin of the posterior is :mod:`pipeline.method.gp_casadi`; both use
+:data:`VARIANCE_FLOOR`.
 """
 
 from __future__ import annotations
@@ -51,7 +52,8 @@ INITIAL_NOISE_VARIANCE = 1.0
 NOISE_JITTER = 1e-5
 
 # Not in S3: the latent variance k(z,z) - k^T (K + sI)^-1 k can come out slightly negative
-# by round-off; it is clamped to this floor before the square root, here and in pipeline.gp_casadi
+# by round-off; it is clamped to this floor before the square root, here and in
+# pipeline.method.gp_casadi
 # (same constant), so sigma is finite and has a finite derivative everywhere. It is far below any
 # variance that occurs in practice (the latent variance at a training point is of the order of
 # the noise variance, >= NOISE_JITTER), so it never binds except against round-off.

@@ -1,6 +1,6 @@
 """Safety quantities: impact potential, CA, SI and the CASI surrogate constraints (S5).
 
-Paper Sec. III-A, V-A, App. D. Like :mod:`pipeline.ellipsoids`, every function is one CasADi
+Paper Sec. III-A, V-A, App. D. Like :mod:`pipeline.method.ellipsoids`, every function is one CasADi
 formulation evaluated on symbols (``SX``/``MX``, for the NLP of S6) or on numbers (converted to
 ``casadi.DM``). The exception is :func:`impact_potential`, which also accepts stacked numpy
 velocities ``(..., 2)`` so that S8 can judge a whole sub-step trajectory at once; the physics
@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from pipeline.ellipsoids import (
+from pipeline.method.ellipsoids import (
     DIM,
     ArrayLike,
     Ellipsoid,
@@ -157,7 +157,7 @@ def ca_constraint(
 ) -> Expr:
     """``C_CA = (pR - c_p)^T Q_p^-1 (pR - c_p) - 1`` (S5, paper Sec. V-A); > 0 means outside.
 
-    Uses the closed-form 2x2 inverse (:func:`pipeline.ellipsoids.quadratic_form_inverse`), so
+    Uses the closed-form 2x2 inverse (:func:`pipeline.method.ellipsoids.quadratic_form_inverse`), so
     ``Q_p`` must be positive definite (the S4 shapes are, by construction).
 
     Parameters

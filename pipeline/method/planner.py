@@ -16,7 +16,7 @@ Two constraint vectors, one feasible set
 The *named* constraints are the method's own quantities (S5, S6.1: ``ca[t=..]``, ``si[t=..,i=..]``
 as ``C_SI - max(theta1 C_CA, theta2 C_CA)``, ``workspace[..]`` ...). Feasibility is always judged
 on them, re-evaluated numerically (S6.1). The vector IPOPT sees is an equivalent reformulation,
-chosen for speed (measured on 72 closed-loop problems, see ``pipeline.bench``):
+chosen for speed (measured on 72 closed-loop problems, see ``pipeline.tools.bench``):
 
 * ``E_p^1``, ``E_v^1`` depend on parameters only (S4 step 1), so they are computed numerically
   before the solve and enter as parameters: one GP evaluation less in every function call
@@ -34,10 +34,12 @@ chosen for speed (measured on 72 closed-loop problems, see ``pipeline.bench``):
 * The controls are scaled to ``w = u / u_max in [-1, 1]`` (an affine change of variables: the
   barrier problem and the optimum are unchanged), so that IPOPT's ``bound_push`` (absolute 0.01)
   does not move the human-free initial guess by a sixth of the control range.
-* The ellipsoid algebra of S4 (:func:`pipeline.ellipsoids.propagate`) is one SX function called
-  from the MX graph (fewer MX nodes; the GP stays in MX, see :mod:`pipeline.gp_casadi`).
+* The ellipsoid algebra of S4 (:func:`pipeline.method.ellipsoids.propagate`) is one SX function
+called
+  from the MX graph (fewer MX nodes; the GP stays in MX, see :mod:`pipeline.method.gp_casadi`).
 
-How the functions are evaluated is a separate, speed-only choice (:mod:`pipeline.codegen`): the
+How the functions are evaluated is a separate, speed-only choice (:mod:`pipeline.method.codegen`):
+the
 interpreted MX functions, or the same functions generated as C, compiled once and cached on disk
 (about half the PlanTime, bit-identical results). A planner starts interpreted and switches to
 the compiled library as soon as it exists (:attr:`Planner.compiled`).
@@ -53,8 +55,8 @@ from typing import Any, Literal
 import casadi as ca
 import numpy as np
 
-from pipeline.codegen import CodegenOptions, FunctionLibrary
-from pipeline.ellipsoids import (
+from pipeline.method.codegen import CodegenOptions, FunctionLibrary
+from pipeline.method.ellipsoids import (
     Ellipsoid,
     EllipsoidExpr,
     ReachabilityParams,
@@ -62,8 +64,13 @@ from pipeline.ellipsoids import (
     propagate,
     workspace_constraints,
 )
-from pipeline.gp_casadi import CasadiGP
-from pipeline.safety import SafetyParams, ca_constraint, si_constraints, surrogate_constraints
+from pipeline.method.gp_casadi import CasadiGP
+from pipeline.method.safety import (
+    SafetyParams,
+    ca_constraint,
+    si_constraints,
+    surrogate_constraints,
+)
 
 log = logging.getLogger(__name__)
 
@@ -323,9 +330,9 @@ def surrogate_nlp_rows(si_values: Any, ca_value: Any, theta1: float, theta2: flo
     Parameters
     ----------
     si_values : casadi expression, (4, 1)
-        ``C_SI_i`` (:func:`pipeline.safety.si_constraints`).
+        ``C_SI_i`` (:func:`pipeline.method.safety.si_constraints`).
     ca_value : casadi expression, scalar
-        ``C_CA`` (:func:`pipeline.safety.ca_constraint`).
+        ``C_CA`` (:func:`pipeline.method.safety.ca_constraint`).
     theta1, theta2 : float
         Surrogate slopes (S5).
 
@@ -346,7 +353,8 @@ class Planner:
     ----------
     spec : PlannerSpec
     codegen : CodegenOptions, optional
-        Evaluate the NLP from a compiled library (:mod:`pipeline.codegen`); default: interpret.
+        Evaluate the NLP from a compiled library (:mod:`pipeline.method.codegen`); default:
+        interpret.
 
     Notes
     -----
@@ -493,7 +501,7 @@ class Planner:
             },
         )
         self.compiled = False
-        """The NLP is evaluated from the compiled library (:mod:`pipeline.codegen`)."""
+        """The NLP is evaluated from the compiled library (:mod:`pipeline.method.codegen`)."""
         self._codegen_enabled = codegen is not None and codegen.enabled
         self._library: FunctionLibrary | None = None
         if codegen is not None and codegen.enabled:
@@ -781,7 +789,7 @@ class Planner:
         human_position : numpy.ndarray
             The TRUE current human position ``pH^0``, shape ``(2,)``.
         gp_parameters : numpy.ndarray
-            :meth:`pipeline.gp_casadi.CasadiGP.pack` of the current posterior.
+            :meth:`pipeline.method.gp_casadi.CasadiGP.pack` of the current posterior.
         initial_guess : numpy.ndarray, optional
             Controls ``(T * 2,)``; default: the human-free plan (S6.1).
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from pipeline.safety import SafetyParams, impact_potential
+from pipeline.method.safety import SafetyParams, impact_potential
 from records import Collision
 
 

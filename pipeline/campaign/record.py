@@ -1,4 +1,4 @@
-"""A trial's record: assembled from what :func:`pipeline.trial.run_trial` computed, and written.
+"""A trial's record: run it safely, assemble the record from what it computed, write it.
 
 The record's fields are defined once, in :mod:`records.schema`; this module fills them in
 (config, seed, provenance) and writes the trial folder through :mod:`records.files`:
@@ -13,18 +13,17 @@ import contextlib
 import json
 import os
 import socket
+import time
 import traceback
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import records
-from pipeline.config import TrialSettings
-from pipeline.provenance import code_version, environment_info, utc_now
-from pipeline.seeds import trial_seed
-
-if TYPE_CHECKING:
-    from pipeline.trial import TrialOutcome
+from pipeline.campaign.provenance import code_version, environment_info, utc_now
+from pipeline.loop.seeds import trial_seed
+from pipeline.loop.trial import TrialOutcome, run_trial
+from pipeline.settings.config import TrialSettings
 
 
 def provenance(started_at: str, finished_at: str | None, wall: float | None) -> records.Provenance:
@@ -151,3 +150,23 @@ def strip_volatile(obj: Any) -> Any:
     if isinstance(obj, list | tuple):
         return [strip_volatile(v) for v in obj]
     return obj
+
+
+def execute(settings: TrialSettings) -> records.TrialRecord:
+    """Run and write one trial; a trial that raises is written as ``failed``, never lost.
+
+    Returns
+    -------
+    records.TrialRecord
+        The record that was written.
+    """
+    started_at, started = records.utc_now(), time.perf_counter()
+    try:
+        outcome = run_trial(settings)
+    except Exception as error:  # a failing trial is recorded, the sweep goes on (S9)
+        record = failed_record(settings, error, started_at, time.perf_counter() - started)
+        write_trial(settings, record)
+        return record
+    record = ok_record(settings, outcome)
+    write_trial(settings, record, outcome.trajectory)
+    return record

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import datetime as _dt
 import functools
 import platform
 import socket
@@ -11,6 +10,8 @@ import sys
 from importlib import metadata
 from pathlib import Path
 from typing import Any
+
+from records import utc_now as utc_now  # re-exported: the campaign's timestamps
 
 #: Distributions whose versions every record lists.
 TRACKED_PACKAGES = (
@@ -25,12 +26,7 @@ TRACKED_PACKAGES = (
     "matplotlib",
 )
 
-REPO_ROOT = Path(__file__).resolve().parent.parent
-
-
-def utc_now() -> str:
-    """Current time as ISO 8601 UTC with seconds precision."""
-    return _dt.datetime.now(_dt.UTC).isoformat(timespec="milliseconds")
+REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 def _git(*args: str, root: Path = REPO_ROOT) -> str | None:

@@ -28,11 +28,11 @@ from envs2d.environment import Environment, load_environment
 from envs2d.grid import Grid
 from envs2d.validation import Checker, ConfigError, unknown_key_reason
 from envs2d.world import WorldParams
-from pipeline.codegen import CodegenOptions
-from pipeline.ellipsoids import ReachabilityParams
-from pipeline.fidelity import FidelityParams
-from pipeline.planner import SAFETY_KINDS, PlannerSpec, RobotParams, SolverOptions
-from pipeline.safety import SafetyParams
+from pipeline.method.codegen import CodegenOptions
+from pipeline.method.ellipsoids import ReachabilityParams
+from pipeline.method.planner import SAFETY_KINDS, PlannerSpec, RobotParams, SolverOptions
+from pipeline.method.safety import SafetyParams
+from pipeline.settings.fidelity import FidelityParams
 from records import TrialKey, name_problem
 
 #: Config groups and the file each choice comes from (``conf/<group>/<choice>.yaml``).
@@ -441,7 +441,7 @@ def read_dataclass(cls: type[Any], mapping: Any, source: str, key: str) -> Any:
 
 
 #: The project's own config directory (named ``conf/...`` in messages).
-PROJECT_CONF = Path(__file__).resolve().parents[1] / "conf"
+PROJECT_CONF = Path(__file__).resolve().parents[2] / "conf"
 
 
 def searched_dirs(config_sources: Any) -> list[Path]:

@@ -1,7 +1,7 @@
 """Run the fidelity ablation: the ablation grid once per switch flipped alone (docs/fidelity.md).
 
 ``experiment=ablation`` (env1 and env2 x 3 behaviours x 3 planners x 30 trials) is swept into
-``OUT/<switch>/`` once for each switch of :mod:`pipeline.fidelity` flipped alone from the
+``OUT/<switch>/`` once for each switch of :mod:`pipeline.settings.fidelity` flipped alone from the
 corrected profile to the original's value, with the project's own sweeper (manifest, resume
 after an interruption, failures recorded). The baselines are the same 540 trials of
 ``results/paper`` (corrected) and ``results/paper_original`` (original): same seeds, same
@@ -10,7 +10,8 @@ runs the corrected baseline here as well).
 
 Usage::
 
-    python -m pipeline.ablation [--out results/ablation/runs] [--jobs 2] [--switch NAME ...]
+    python -m pipeline.campaign.ablation [--out results/ablation/runs] [--jobs 2] [--switch NAME
+    ...]
 
 Then ``python -m analysis.ablation`` summarises and reports (``make ablation`` does all three).
 """
@@ -24,7 +25,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from pipeline.fidelity import flip_overrides
+from pipeline.settings.fidelity import flip_overrides
 
 #: The run of the corrected profile itself (no switch flipped).
 CORRECTED = "corrected"
@@ -53,7 +54,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Command line (see the module docstring)."""
     switches = list(runs())
     default = list(flip_overrides())
-    parser = argparse.ArgumentParser(prog="python -m pipeline.ablation", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="python -m pipeline.campaign.ablation", description=__doc__
+    )
     parser.add_argument("--out", type=Path, default=Path("results/ablation/runs"))
     parser.add_argument("--jobs", type=int, default=2, help="local workers per sweep")
     parser.add_argument(

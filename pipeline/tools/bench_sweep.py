@@ -43,10 +43,10 @@ from typing import Any
 import numpy as np
 
 import records
-from pipeline.provenance import environment_info
+from pipeline.campaign.provenance import environment_info
 
 EXPERIMENT = "bench"
-REPO = Path(__file__).resolve().parent.parent
+REPO = Path(__file__).resolve().parents[2]
 COMMITTED_TRIALS = REPO / "results" / "paper" / "report" / "trials.csv"
 #: Columns of trials.csv that say what a trial computed (not timings, not where or when).
 RESULT_COLUMNS = (

@@ -105,7 +105,7 @@ class ReachabilityParams:
         The standard deviation every ``sigma_j`` of S4 stands for: ``latent`` (S3, the paper's
         and the default) or ``predictive``, ``sqrt(sigma_j^2 + n_j)`` with the GP's fitted noise
         variance ``n_j``: the noise-aware ellipsoids of README "Beyond the paper" (the planner
-        asks the GP for it, :meth:`pipeline.gp_casadi.CasadiGP.predict`).
+        asks the GP for it, :meth:`pipeline.method.gp_casadi.CasadiGP.predict`).
     """
 
     beta: float = 2.0

@@ -1,0 +1,72 @@
+"""Fill the on-disk NLP cache for a config: every planner kind and GP buffer size it uses,
+compiled in parallel (``make nlp-cache``; docs/performance.md).
+
+    python -m pipeline.tools.nlp_cache build --jobs 2 [OVERRIDES]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import time
+from collections.abc import Sequence
+
+from pipeline.method.codegen import FunctionLibrary, compile_all
+from pipeline.method.planner import Planner
+from pipeline.settings.compose import PLANNERS, compose_settings
+
+
+def planner_libraries(overrides: Sequence[str]) -> list[tuple[str, FunctionLibrary]]:
+    """The library of every planner kind and GP buffer size a config uses (the trial's NLPs).
+
+    Empty when the config turns code generation off.
+    """
+    out = []
+    for name in PLANNERS:
+        settings = compose_settings([f"planner={name}", *overrides])
+        if not settings.codegen.enabled:
+            return []
+        for size in (*settings.gp.buffer_sizes, settings.gp.max_points):
+            spec = dataclasses.replace(settings.planner, gp_max_points=size)
+            functions = Planner(spec).compilable_functions()
+            out.append((f"{name} buffer {size}", FunctionLibrary(functions, settings.codegen)))
+    return out
+
+
+def build(args: argparse.Namespace) -> int:
+    started = time.perf_counter()
+    libraries = planner_libraries(args.overrides)
+    if not any(library.available for _, library in libraries):
+        print("codegen is off or no C compiler was found: nothing to compile")
+        return 0
+    missing = [(label, lib) for label, lib in libraries if not lib.cached]
+    directory = libraries[0][1].options.resolved_cache_dir()
+    print(
+        f"{len(libraries)} NLP libraries in {directory}: {len(libraries) - len(missing)} cached, "
+        f"{len(missing)} to compile, {args.jobs} at a time",
+        flush=True,
+    )
+
+    def report(label: str, seconds: float | None) -> None:
+        print(f"  {label}: {'cached' if seconds is None else f'{seconds:.1f} s'}", flush=True)
+
+    compile_all(missing, args.jobs, report)
+    failed = [label for label, lib in libraries if not lib.cached]
+    wall = time.perf_counter() - started
+    print(f"done in {wall:.1f} s" + (f"; not compiled: {', '.join(failed)}" if failed else ""))
+    return 1 if failed else 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``build [OVERRIDES]``: compile every NLP the planners of a config use into the cache."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True)
+    one = commands.add_parser("build", help="compile every NLP the planners of a config use")
+    one.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="compilers at once")
+    one.add_argument("overrides", nargs="*", help="config overrides, e.g. codegen.flags=[-O1]")
+    return build(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
