@@ -81,21 +81,37 @@ def test_every_section_citation_points_into_method_md() -> None:
     assert unresolved == []
 
 
-def test_readme_defines_the_metrics_where_they_are_first_used() -> None:
-    readme = (REPO / "README.md").read_text(encoding="utf-8")
-    for term, definition in (
+#: The terms each page defines where it first uses them: (term, words of its definition). The
+#: README's depth moved to docs/ (issue 18): the CASI surrogate's symbols now appear in
+#: docs/design.md, "Implementation choices".
+DEFINED_WHERE_FIRST_USED = {
+    "README.md": (
         ("#Itr", "50 when"),
         ("PlanTime", "wall time"),
         ("Omega", "Omega = (2/3)"),
         ("E_p^t", "around the human's position"),
+        ("r_rb", "rank-biserial"),
+    ),
+    "docs/design.md": (
         ("C_CA", "normalised squared distance"),
         ("theta1", "theta1 = 0.01"),
-        ("r_rb", "rank-biserial"),
-    ):
-        first = readme.index(term)
-        where = readme.index(definition)
+    ),
+}
+
+
+@pytest.mark.parametrize("page", sorted(DEFINED_WHERE_FIRST_USED))
+def test_pages_define_the_metrics_where_they_are_first_used(page: str) -> None:
+    text = (REPO / page).read_text(encoding="utf-8")
+    terms = dict(DEFINED_WHERE_FIRST_USED[page])
+    if page == "README.md":  # any of the terms the README uses, it defines
+        every = {t: d for pairs in DEFINED_WHERE_FIRST_USED.values() for t, d in pairs}
+        terms |= {t: d for t, d in every.items() if t in text}
+    for term, definition in terms.items():
+        assert term in text and definition in text, f"{page}: {term} ({definition!r})"
+        first = text.index(term)
+        where = text.index(definition)
         # The definition stands in the same paragraph as the first use, or before it.
-        assert where < first + 600, f"{term} used at {first}, defined at {where}"
+        assert where < first + 600, f"{page}: {term} used at {first}, defined at {where}"
 
 
 def test_readme_lists_the_docs_and_says_obstacles_constrain_only_the_human() -> None:
