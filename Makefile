@@ -130,8 +130,8 @@ ABLATION_CHECK = $(CHECK) $(RESULTS)/ablation/report --writer "analysis.ablation
 report-ablation: $(STAMP) ## Check results/ablation/report against its rebuild from results/ablation/ alone (UPDATE=1 replaces it)
 	$(ABLATION_CHECK)
 
-# Beyond the paper (README): the stress test of the safe-impact constraint and the noise-aware
-# ellipsoids, each a sweep whose compact records and report are committed.
+# Beyond the paper (docs/extensions.md): the stress test of the safe-impact constraint and the
+# noise-aware ellipsoids, each a sweep whose compact records and report are committed.
 NOISE_AWARE_PAIRS := --pair ca=ca_pn --pair casi_06=casi_06_pn --pair casi_03=casi_03_pn
 
 .PHONY: stress

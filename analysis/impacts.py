@@ -1,4 +1,4 @@
-"""What the human did at each unsafe impact (README "Beyond the paper", docs/method.md S13.3).
+"""What the human did at each unsafe impact (docs/extensions.md, docs/method.md S13.3).
 
 The SI constraint of S5 bounds the impact with every human velocity in ``E_v^1``, the ellipsoid of
 the human's *average* velocity over the coming 1-s step (S4). An impact happens at an instant.

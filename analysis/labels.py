@@ -23,7 +23,8 @@ PLANNER_LABELS: Mapping[str, str] = {
     "casi_06": "CASI (0.6)",
     "casi_03": "CASI (0.3)",
     "ca": "CA",
-    # Beyond the paper (README): the noise-aware variants and the unconstrained baseline.
+    # Beyond the paper (docs/extensions.md): the noise-aware variants and the unconstrained
+    # baseline.
     "casi_06_pn": "CASI (0.6) pn",
     "casi_03_pn": "CASI (0.3) pn",
     "ca_pn": "CA pn",

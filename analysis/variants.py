@@ -1,4 +1,4 @@
-"""Planner variants against the planners they vary, trial by trial (README "Beyond the paper").
+"""Planner variants against the planners they vary, trial by trial (docs/extensions.md).
 
 A *variant* is a planner that changes one thing of a standard planner, run in another sweep with
 the same seeds (S1.5): the noise-aware ``ca_pn``, ``casi_06_pn``, ``casi_03_pn`` of
@@ -36,7 +36,7 @@ from analysis.tables import TABLE_METRICS, human_label, planner_label
 
 #: Compared metrics (trial level) and their names. PlanTime is left out: it is a wall time of
 #: the machine and its load at the time (S6.1), and a variant's sweep may evaluate its NLP
-#: interpreted where the standard run used compiled code (README "Compiled NLPs").
+#: interpreted where the standard run used compiled code (docs/performance.md, "Compiled NLPs").
 METRICS: Mapping[str, str] = {
     "containment_position_rate": "in E_p^1",
     "containment_velocity_rate": "in E_v^1",

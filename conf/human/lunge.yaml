@@ -1,5 +1,5 @@
-# Beyond the paper, the stress experiment (conf/experiment/stress.yaml; README "Beyond the
-# paper"): a human that lunges at the robot. Same terms as H-To-R (S1.3), the attraction ten
+# Beyond the paper, the stress experiment (conf/experiment/stress.yaml; docs/extensions.md,
+# section 1): a human that lunges at the robot. Same terms as H-To-R (S1.3), the attraction ten
 # times stronger. The QP's positions then aim at the weighted mean (r + 3 pR) / 4 of its
 # reference and the robot's position: it plans to close three quarters of its distance to the
 # robot within its horizon, and with control effort nearly free (1e-4, as in the paper's

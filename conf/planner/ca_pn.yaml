@@ -1,5 +1,5 @@
 # @package _global_
-# Beyond the paper (README "Beyond the paper"): CA (S1.4) with noise-aware ellipsoids. The
+# Beyond the paper (docs/extensions.md): CA (S1.4) with noise-aware ellipsoids. The
 # ellipsoids of S4 are built from the GP's predictive standard deviation sqrt(sigma_j^2 + n_j),
 # latent plus the fitted noise variance n_j (S3), instead of the latent sigma_j. This file sets
 # the reachability block too, hence the global package.

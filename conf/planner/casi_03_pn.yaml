@@ -1,5 +1,5 @@
 # @package _global_
-# Beyond the paper (README "Beyond the paper"): CASI with Omega_max = 0.3 (S1.4) and noise-aware
+# Beyond the paper (docs/extensions.md): CASI with Omega_max = 0.3 (S1.4) and noise-aware
 # ellipsoids. The ellipsoids of S4 are built from the GP's predictive standard deviation
 # sqrt(sigma_j^2 + n_j), latent plus the fitted noise variance n_j (S3), instead of the latent
 # sigma_j. This file sets the reachability block too, hence the global package.

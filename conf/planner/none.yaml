@@ -1,4 +1,4 @@
-# Beyond the paper (README "Beyond the paper"): the unconstrained baseline. The same MPC (S6.1)
+# Beyond the paper (docs/extensions.md): the unconstrained baseline. The same MPC (S6.1)
 # without any human constraint: no CA, no SI and no workspace rows, so it plans the human-free
 # path to its goal. It still computes and records the ellipsoids E_p^t, E_v^t it would have had
 # (S4), so its one-step containment and the audit are comparable with the other planners'.

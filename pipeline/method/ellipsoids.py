@@ -44,7 +44,7 @@ RADIUS_METHODS = ("exact", "power_iteration")
 
 #: Which GP standard deviation the ellipsoids are built from (ReachabilityParams.uncertainty):
 #: the latent ``sigma_j`` of S3/S4, or the predictive ``sqrt(sigma_j^2 + n_j)`` with the fitted
-#: noise variance ``n_j`` (README "Beyond the paper").
+#: noise variance ``n_j`` (docs/extensions.md).
 UNCERTAINTIES = ("latent", "predictive")
 
 #: Guard added to both traces in the Minkowski weight ``p = sqrt(tr Q1 / tr Q2)`` (units m^2 for
@@ -104,7 +104,7 @@ class ReachabilityParams:
     uncertainty : {"latent", "predictive"}
         The standard deviation every ``sigma_j`` of S4 stands for: ``latent`` (S3, the paper's
         and the default) or ``predictive``, ``sqrt(sigma_j^2 + n_j)`` with the GP's fitted noise
-        variance ``n_j``: the noise-aware ellipsoids of README "Beyond the paper" (the planner
+        variance ``n_j``: the noise-aware ellipsoids of docs/extensions.md (the planner
         asks the GP for it, :meth:`pipeline.method.gp_casadi.CasadiGP.predict`).
     """
 

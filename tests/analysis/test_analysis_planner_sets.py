@@ -1,4 +1,4 @@
-"""The analysis of any set of planners, not only the paper's three (README "Beyond the paper").
+"""The analysis of any set of planners, not only the paper's three (docs/extensions.md).
 
 Table II, the tests and the figures take whatever planners a sweep has; the paper's claims are
 checked on the planners that stand in their roles (the noise-aware variants in a sweep of them)

@@ -1,4 +1,4 @@
-"""The committed runs beyond the paper (README "Beyond the paper") are what their records give.
+"""The committed runs beyond the paper (docs/extensions.md) are what their records give.
 
 Like ``results/paper`` (tests/analysis/test_analysis_compact.py): each report is rebuilt from
 the committed compact records and compared file by file (``analysis.check_report``), and the

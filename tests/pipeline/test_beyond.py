@@ -1,4 +1,4 @@
-"""The extensions beyond the paper (README "Beyond the paper"): the unconstrained baseline
+"""The extensions beyond the paper (docs/extensions.md): the unconstrained baseline
 ``planner=none`` and the noise-aware ellipsoids (``reachability.uncertainty: predictive``)."""
 
 from __future__ import annotations
