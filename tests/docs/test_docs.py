@@ -114,6 +114,32 @@ def test_pages_define_the_metrics_where_they_are_first_used(page: str) -> None:
         assert where < first + 600, f"{page}: {term} used at {first}, defined at {where}"
 
 
+def test_readme_is_short_and_starts_with_the_two_commands() -> None:
+    """Issue 18: a README a newcomer reads in five minutes, the quickstart first."""
+    lines = (REPO / "README.md").read_text(encoding="utf-8").splitlines()
+    assert len(lines) < 220, len(lines)
+    head = "\n".join(lines[:30])
+    assert "make reproduce" in head and "make test" in head
+
+
+def test_readme_names_no_commit_and_no_machine_load() -> None:
+    """Provenance belongs to the reports (and docs/performance.md), not to the README."""
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    assert re.findall(r"`[0-9a-f]{7,40}`|\bcommit [0-9a-f]{7,40}\b", readme) == []
+    assert not re.search(r"load average|\bload \d", readme, re.I)
+
+
+def test_readme_table_ii_is_the_committed_report() -> None:
+    """The README's Table II is the committed ``results/paper/report/table2.md``, row by row."""
+    table = REPO / "results" / "paper" / "report" / "table2.md"
+    if not table.is_file():
+        pytest.skip("results/paper/report is not committed")
+    committed = [line for line in table.read_text().splitlines() if line.startswith("|")]
+    readme = (REPO / "README.md").read_text(encoding="utf-8").splitlines()
+    start = readme.index(committed[0])
+    assert readme[start : start + len(committed)] == committed
+
+
 def test_readme_lists_the_docs_and_says_obstacles_constrain_only_the_human() -> None:
     readme = (REPO / "README.md").read_text(encoding="utf-8")
     for doc in sorted((REPO / "docs").glob("*.md")):
