@@ -50,13 +50,17 @@ format: $(STAMP) ## Apply ruff's formatter and safe fixes
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
 
+# The suite runs on one pytest-xdist worker per core (TEST_JOBS=1: in this process, one at a time).
+TEST_JOBS ?= $(JOBS)
+PYTEST_JOBS = $(if $(filter 1,$(TEST_JOBS)),,-n $(TEST_JOBS))
+
 .PHONY: test
 test: lint ## Lint, type-check and run the test suite (what CI runs)
-	$(PY) -m pytest -m "not slow"
+	$(PY) -m pytest -m "not slow" $(PYTEST_JOBS)
 
 .PHONY: test-slow
 test-slow: $(STAMP) ## The long checks (pytest -m slow)
-	$(PY) -m pytest -m slow
+	$(PY) -m pytest -m slow $(PYTEST_JOBS)
 
 # Sub-steps kept in the committed compact records: those closer than this (m), just above the
 # S8 collision distance of 0.05 m, so the audit recomputes every collision exactly.
