@@ -445,9 +445,29 @@ class World:
         StepTrajectory
             The ``S + 1`` recorded states of both agents.
         """
-        space = self.space
         p = self.params
         start = self.state
+        plan, reference = self._plan_human_step(start)
+        self._robot.velocity = _vec(robot_velocity)
+        start_velocity = np.asarray(robot_velocity, dtype=float)
+        acceleration = None if robot_acceleration is None else np.asarray(robot_acceleration, float)
+        n = p.substeps_per_step
+        noise = self._rng.normal(0.0, p.noise_sigma * math.sqrt(p.substep), size=(n, 2))
+        if not p.solid_obstacles:
+            return self._step_without_shapes(
+                plan, reference, noise, start_velocity, acceleration, robot_box
+            )
+        states, contact, static_contact = self._solid_substeps(
+            plan, noise, start.human_velocity, start_velocity, acceleration
+        )
+        if robot_box is not None:
+            self._clip_robot(*robot_box)
+        self._record(states, n)
+        return self._trajectory(states, contact, static_contact, plan, reference)
+
+    def _plan_human_step(self, start: WorldState) -> tuple[HumanPlan, Reference]:
+        """The human's reference (S2.2) and QP solution (S2.3) from the step's start state."""
+        p = self.params
         reference = reference_trajectory(self.policy, start.human_position, p.reference)
         plan = solve_human_qp(
             self._weights,
@@ -458,15 +478,27 @@ class World:
             p.human_mass,
             self._qp,
         )
-        self._robot.velocity = _vec(robot_velocity)
-        start_velocity = np.asarray(robot_velocity, dtype=float)
-        acceleration = None if robot_acceleration is None else np.asarray(robot_acceleration, float)
+        return plan, reference
+
+    def _solid_substeps(
+        self,
+        plan: HumanPlan,
+        noise: FloatArray,
+        human_velocity: FloatArray,
+        robot_velocity: FloatArray,
+        robot_acceleration: FloatArray | None,
+    ) -> tuple[FloatArray, npt.NDArray[np.bool_], npt.NDArray[np.bool_]]:
+        """The ``S`` physics sub-steps of one step among the static shapes (S2.4).
+
+        Each sub-step: the robot's mid-sub-step velocity, the noise jump, the physics sub-step
+        with the plan's force (tracked once a static shape has blocked the human), the robot's
+        end-of-sub-step velocity, the record. ``human_velocity`` is the human's at the start of
+        the step, where the plan's velocity starts. Returns the recorded states (``(4, S + 1,
+        2)``: human position, velocity, robot position, velocity) and the robot and static
+        contact flags of :class:`StepTrajectory`.
+        """
+        p = self.params
         n = p.substeps_per_step
-        noise = self._rng.normal(0.0, p.noise_sigma * math.sqrt(p.substep), size=(n, 2))
-        if not p.solid_obstacles:
-            return self._step_without_shapes(
-                plan, reference, noise, start_velocity, acceleration, robot_box
-            )
         jumps = [(float(x), float(y)) for x, y in noise]  # as _vec would give, once per step
         forces = [_vec(u) for u in plan.applied_controls]
         states = np.empty((4, n + 1, 2))
@@ -474,39 +506,74 @@ class World:
         static_contact = np.zeros(n + 1, dtype=bool)
         # The plan's velocity, as the open-loop forces would make it (S2.4: tracked once a static
         # shape has changed the human's velocity in this step).
-        planned_velocity = start.human_velocity.copy()
+        planned_velocity = human_velocity.copy()
         tracking = False
         self._record(states, 0)
         for i in range(n):
-            if acceleration is not None:  # mid-sub-step velocity: exact quadratic path
-                self._robot.velocity = _vec(start_velocity + acceleration * (i + 0.5) * p.substep)
-            before_noise = self._human.position
-            self._human.position = before_noise + jumps[i]
-            touched = self._stop_at_static_crossing(before_noise, stop_velocity=False)
-            touched |= self._project_out_of_static_shapes()
-            before_step = self._human.position
+            self._accelerate_robot(robot_velocity, robot_acceleration, i + 0.5)
+            touched = self._noise_jump(jumps[i])
             force = forces[i // p.substeps_per_control]
-            self._human.force = self._tracking_force(force, planned_velocity) if tracking else force
-            self._contact = False
-            self._static_contact = False
-            space.step(p.substep)
-            blocked = self._static_contact
-            blocked |= self._stop_at_static_crossing(before_step, stop_velocity=True)
-            touched |= blocked | self._project_out_of_static_shapes()
+            blocked, moved = self._physics_substep(force, planned_velocity if tracking else None)
             planned_velocity += np.asarray(force) * (p.substep / p.human_mass)
             tracking |= blocked and p.track_plan_on_contact
             contact[i + 1] = self._contact
-            static_contact[i + 1] = touched
-            if acceleration is not None:
-                self._robot.velocity = _vec(start_velocity + acceleration * (i + 1) * p.substep)
+            static_contact[i + 1] = touched | moved
+            self._accelerate_robot(robot_velocity, robot_acceleration, i + 1)
             self._record(states, i + 1)
-        if not p.solid_obstacles:
-            self._clip_human()
-        if robot_box is not None:
-            self._clip_robot(*robot_box)
-        self._record(states, n)
+        return states, contact, static_contact
+
+    def _accelerate_robot(
+        self, velocity: FloatArray, acceleration: FloatArray | None, substeps: float
+    ) -> None:
+        """ORIGINAL 2.4: with an acceleration, the robot's velocity ``substeps`` sub-steps into the
+        step (at mid-sub-step while it moves: an exact quadratic path); else it stays as set."""
+        if acceleration is not None:
+            self._robot.velocity = _vec(velocity + acceleration * substeps * self.params.substep)
+
+    def _noise_jump(self, jump: tuple[float, float]) -> bool:
+        """The sub-step's Brownian position jump, kept out of the static shapes (module notes).
+
+        Returns whether a static shape stopped or moved the human.
+        """
+        before_noise = self._human.position
+        self._human.position = before_noise + jump
+        touched = self._stop_at_static_crossing(before_noise, stop_velocity=False)
+        touched |= self._project_out_of_static_shapes()
+        return touched
+
+    def _physics_substep(
+        self, force: tuple[float, float], planned_velocity: FloatArray | None
+    ) -> tuple[bool, bool]:
+        """One ``space.step`` under the plan's force, then the crossing check and projection.
+
+        With ``planned_velocity`` the force also restores the plan's velocity
+        (:meth:`_tracking_force`). Returns whether a static shape blocked the human's motion (a
+        pymunk contact or a stopped crossing) and whether it touched one at all (also a
+        projection out of it).
+        """
+        before_step = self._human.position
+        if planned_velocity is None:
+            self._human.force = force
+        else:
+            self._human.force = self._tracking_force(force, planned_velocity)
+        self._contact = False
+        self._static_contact = False
+        self.space.step(self.params.substep)
+        blocked = self._static_contact
+        blocked |= self._stop_at_static_crossing(before_step, stop_velocity=True)
+        return blocked, blocked | self._project_out_of_static_shapes()
+
+    def _trajectory(
+        self,
+        states: FloatArray,
+        contact: npt.NDArray[np.bool_],
+        static_contact: npt.NDArray[np.bool_],
+        plan: HumanPlan,
+        reference: Reference,
+    ) -> StepTrajectory:
+        """The :class:`StepTrajectory` of recorded ``states`` (``(4, S + 1, 2)``)."""
         return StepTrajectory(
-            time=p.substep * np.arange(n + 1, dtype=float),
+            time=self._substep_times(),
             human_position=states[0],
             human_velocity=states[1],
             robot_position=states[2],
@@ -516,6 +583,10 @@ class World:
             human_plan=plan,
             reference=reference,
         )
+
+    def _substep_times(self) -> FloatArray:
+        """Time since the start of the step of each recorded state, shape ``(S + 1,)``."""
+        return self.params.substep * np.arange(self.params.substeps_per_step + 1, dtype=float)
 
     def _tracking_force(
         self, force: tuple[float, float], planned_velocity: FloatArray
@@ -556,7 +627,6 @@ class World:
         p = self.params
         start = self.state
         n = p.substeps_per_step
-        time = p.substep * np.arange(n + 1, dtype=float)
         human_position, human_velocity = original_human_path(
             start.human_position,
             start.human_velocity,
@@ -567,13 +637,9 @@ class World:
             noise,
             p.original_substeps_per_interval,
         )
-        acceleration = np.zeros(2) if robot_acceleration is None else robot_acceleration
-        robot_position = (
-            start.robot_position
-            + np.outer(time, robot_velocity)
-            + 0.5 * np.outer(time**2, acceleration)
+        robot_position, robot_velocity_path = self._exact_robot_path(
+            start.robot_position, robot_velocity, robot_acceleration
         )
-        robot_velocity_path = robot_velocity + np.outer(time, acceleration)
         distance = np.linalg.norm(robot_position - human_position, axis=1)
         contact = distance < p.contact_distance
         contact[0] = False
@@ -586,17 +652,17 @@ class World:
             self._clip_robot(*robot_box)
         states = np.stack([human_position, human_velocity, robot_position, robot_velocity_path])
         self._record(states, n)
-        return StepTrajectory(
-            time=time,
-            human_position=states[0],
-            human_velocity=states[1],
-            robot_position=states[2],
-            robot_velocity=states[3],
-            contact=contact,
-            static_contact=np.zeros(n + 1, dtype=bool),
-            human_plan=plan,
-            reference=reference,
-        )
+        return self._trajectory(states, contact, np.zeros(n + 1, dtype=bool), plan, reference)
+
+    def _exact_robot_path(
+        self, position: FloatArray, velocity: FloatArray, acceleration: FloatArray | None
+    ) -> tuple[FloatArray, FloatArray]:
+        """The robot's exact positions and velocities at the sub-step instants, ``(S + 1, 2)``
+        each: constant velocity, or the constant ``acceleration`` of :meth:`step`."""
+        time = self._substep_times()
+        acceleration = np.zeros(2) if acceleration is None else acceleration
+        positions = position + np.outer(time, velocity) + 0.5 * np.outer(time**2, acceleration)
+        return positions, velocity + np.outer(time, acceleration)
 
     def _clip_human(self) -> None:
         """ORIGINAL 2.4: clip the human's state into the box (the world without static shapes)."""
