@@ -179,45 +179,109 @@ def solve_human_qp(
     g, h = dynamics_matrices(n, params.step, mass)
     free_position = p0 + np.outer(step_index * params.step, v0)
     free_velocity = np.broadcast_to(v0, (n, 2))
-
-    # Normal equations (halved gradient) of the cost in u: hessian @ u = rhs, per axis column.
-    hessian = (
-        weights.position * (g.T @ g)
-        + weights.velocity_damping * (h.T @ h)
-        + weights.control_effort * np.eye(n)
-    )
-    rhs = g.T @ (
-        weights.tracking * target
-        + weights.robot_distance * p_robot
-        - weights.position * free_position
-    ) - weights.velocity_damping * (h.T @ free_velocity)
-    try:
-        factor = scipy.linalg.cho_factor(hessian)
-    except np.linalg.LinAlgError as error:
-        raise HumanQPError(
-            f"the human's QP is not strictly convex for horizon {n} with weights {weights}"
-        ) from error
-    # Terminal rest v_N = v_0 + c^T u = 0 with c = (D / mH) 1: the KKT system's Schur complement.
-    c = h[-1]
-    unconstrained = scipy.linalg.cho_solve(factor, rhs)
-    hessian_inv_c = scipy.linalg.cho_solve(factor, c)
-    multiplier = (c @ unconstrained + v0) / (c @ hessian_inv_c)
-    controls = unconstrained - np.outer(hessian_inv_c, multiplier)
+    hessian, rhs = _normal_equations(weights, g, h, target, p_robot, free_position, free_velocity)
+    controls = _solve_with_terminal_rest(hessian, rhs, h[-1], v0, weights)
     if params.position_box is not None or params.obstacle is not None:
-        lower, upper = position_bounds(target, params.position_box, params.obstacle)
-        for axis in range(2):
-            lo, hi = lower[:, axis], upper[:, axis]
-            planned = free_position[:, axis] + g @ controls[:, axis]
-            if np.any(planned < lo) or np.any(planned > hi):
-                controls[:, axis] = _bounded_axis(
-                    hessian, rhs[:, axis], c, -v0[axis], g, free_position[:, axis], lo, hi, params
-                )
+        controls = _bound_positions(
+            controls, hessian, rhs, h[-1], v0, g, free_position, target, params
+        )
     return HumanPlan(
         controls=controls,
         positions=free_position + g @ controls,
         velocities=free_velocity + h @ controls,
         n_applied=params.n_applied,
     )
+
+
+def _normal_equations(
+    weights: CostWeights,
+    position_map: FloatArray,
+    velocity_map: FloatArray,
+    target: FloatArray,
+    robot_position: FloatArray,
+    free_position: FloatArray,
+    free_velocity: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
+    """The QP's matrices: ``hessian @ u = rhs`` (the halved gradient of the cost in ``u``).
+
+    ``hessian`` is shared by both axes, shape ``(N, N)``; ``rhs`` has one column per axis,
+    shape ``(N, 2)``.
+    """
+    g, h = position_map, velocity_map
+    hessian = (
+        weights.position * (g.T @ g)
+        + weights.velocity_damping * (h.T @ h)
+        + weights.control_effort * np.eye(g.shape[0])
+    )
+    rhs = g.T @ (
+        weights.tracking * target
+        + weights.robot_distance * robot_position
+        - weights.position * free_position
+    ) - weights.velocity_damping * (h.T @ free_velocity)
+    return hessian, rhs
+
+
+def _solve_with_terminal_rest(
+    hessian: FloatArray,
+    rhs: FloatArray,
+    rest_row: FloatArray,
+    v0: FloatArray,
+    weights: CostWeights,
+) -> FloatArray:
+    """The controls of the QP without position bounds, both axes, shape ``(N, 2)``.
+
+    Terminal rest ``v_N = v_0 + c^T u = 0`` with ``c = rest_row = (D / mH) 1``: the KKT
+    system solved through its Schur complement, with a Cholesky factor of ``hessian``.
+    """
+    try:
+        factor = scipy.linalg.cho_factor(hessian)
+    except np.linalg.LinAlgError as error:
+        raise HumanQPError(
+            f"the human's QP is not strictly convex for horizon {hessian.shape[0]} with weights "
+            f"{weights}"
+        ) from error
+    c = rest_row
+    unconstrained = scipy.linalg.cho_solve(factor, rhs)
+    hessian_inv_c = scipy.linalg.cho_solve(factor, c)
+    multiplier = (c @ unconstrained + v0) / (c @ hessian_inv_c)
+    return unconstrained - np.outer(hessian_inv_c, multiplier)
+
+
+def _bound_positions(
+    controls: FloatArray,
+    hessian: FloatArray,
+    rhs: FloatArray,
+    rest_row: FloatArray,
+    v0: FloatArray,
+    position_map: FloatArray,
+    free_position: FloatArray,
+    target: FloatArray,
+    params: HumanQPParams,
+) -> FloatArray:
+    """The bounds of :func:`position_bounds` (walls, obstacle face) on the planned positions.
+
+    Each axis whose plan without bounds leaves them is solved again with them by the
+    active-set method (:func:`_bounded_axis`); the other axis keeps its controls. ``controls``
+    (shape ``(N, 2)``) is changed in place and returned.
+    """
+    g = position_map
+    lower, upper = position_bounds(target, params.position_box, params.obstacle)
+    for axis in range(2):
+        lo, hi = lower[:, axis], upper[:, axis]
+        planned = free_position[:, axis] + g @ controls[:, axis]
+        if np.any(planned < lo) or np.any(planned > hi):
+            controls[:, axis] = _bounded_axis(
+                hessian,
+                rhs[:, axis],
+                rest_row,
+                -v0[axis],
+                g,
+                free_position[:, axis],
+                lo,
+                hi,
+                params,
+            )
+    return controls
 
 
 #: The faces of an obstacle box a planned position can be kept behind, in tie-break order:
