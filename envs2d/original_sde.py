@@ -71,6 +71,16 @@ def original_human_path(
             f"{n_sub} sub-steps are not a multiple of {substeps_per_interval} per grid step"
         )
     n_grid = n_sub // substeps_per_interval
+    times, accelerations = _held_accelerations(controls, control_step, mass, duration, n_grid)
+    return _heun_path(position, velocity, times, accelerations, increments, substeps_per_interval)
+
+
+def _held_accelerations(
+    controls: FloatArray, control_step: float, mass: float, duration: float, n_grid: int
+) -> tuple[FloatArray, FloatArray]:
+    """The original's grid times, shape ``(n_grid + 1,)``, and the accelerations on them,
+    ``(n_grid + 1, 2)``: the controls held by ``interp1d(kind="zero")`` on the knots ``0, D,
+    ..., (N - 1) D`` and zero after the last knot, divided by the mass (module notes)."""
     horizon = controls.shape[0]
     end_time = (horizon - 1) * control_step
     hold = interp1d(
@@ -79,12 +89,27 @@ def original_human_path(
     times = np.linspace(0.0, duration, n_grid + 1)
     # The original's dynamics return zero control after the plan's last knot (ORIGINAL 2.4).
     accelerations = np.array([hold(t) if t <= end_time else np.zeros(2) for t in times]) / mass
+    return times, accelerations
+
+
+def _heun_path(
+    position: FloatArray,
+    velocity: FloatArray,
+    times: FloatArray,
+    accelerations: FloatArray,
+    increments: FloatArray,
+    substeps_per_interval: int,
+) -> tuple[FloatArray, FloatArray]:
+    """SRI2 with a constant noise matrix on the grid ``times``: Heun's method for the drift
+    plus each grid step's Wiener increment (module notes), with the recorded sub-steps in
+    between (:func:`original_human_path`'s Returns)."""
+    n_sub = increments.shape[0]
     positions = np.empty((n_sub + 1, 2))
     velocities = np.empty((n_sub + 1, 2))
     p = np.asarray(position, dtype=float).copy()
     v = np.asarray(velocity, dtype=float).copy()
     positions[0], velocities[0] = p, v
-    for n in range(n_grid):
+    for n in range(times.shape[0] - 1):
         h = times[n + 1] - times[n]
         drift_p = 0.5 * (v + (v + accelerations[n] * h)) * h  # sdeint's 0.5 (f(Y_n) + f(H_2)) h
         drift_v = 0.5 * (accelerations[n] + accelerations[n + 1]) * h
