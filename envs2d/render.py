@@ -26,6 +26,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
 from envs2d.behaviour import HumanBehaviour
@@ -157,33 +158,52 @@ def render_environment(
         for r in range(params.n_rollouts):
             rng = np.random.default_rng(seeds[b * params.n_rollouts + r])
             rollout = simulate_rollout(environment, behaviour, rng, policy, params, world_params)
-            colour = ROLLOUT_COLOURS[r % len(ROLLOUT_COLOURS)]
-            ax.plot(
-                rollout[:, 0],
-                rollout[:, 1],
-                lw=0.9,
-                color=colour,
-                alpha=0.85,
-                zorder=3,
-                label=f"rollout {r + 1}",
-            )
-            # End markers above everything else (paths, goal), white-edged to stand out.
-            ax.plot(
-                *rollout[-1],
-                marker="X",
-                ms=10,
-                color=colour,
-                mec="white",
-                mew=1.2,
-                ls="none",
-                zorder=7,
-                label="end of a rollout" if r == 0 else None,
-            )
+            draw_rollout(ax, rollout, r)
         ax.set_title(f"{environment.name}: {behaviour.label} ({behaviour.name})")
+    _legend_and_title(fig, axes_list[0], params, len(behaviours))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{environment.name}.png"
+    # The legend hangs below the panels: the saved area grows to hold it and the title, so
+    # that neither is cropped however few panels there are (one panel is narrower than both).
+    fig.savefig(path, dpi=params.dpi, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def draw_rollout(ax: Axes, rollout: FloatArray, index: int) -> None:
+    """Draw the ``index``-th rollout of a panel: its path and, on top, its end point."""
+    colour = ROLLOUT_COLOURS[index % len(ROLLOUT_COLOURS)]
+    ax.plot(
+        rollout[:, 0],
+        rollout[:, 1],
+        lw=0.9,
+        color=colour,
+        alpha=0.85,
+        zorder=3,
+        label=f"rollout {index + 1}",
+    )
+    # End markers above everything else (paths, goal), white-edged to stand out.
+    ax.plot(
+        *rollout[-1],
+        marker="X",
+        ms=10,
+        color=colour,
+        mec="white",
+        mew=1.2,
+        ls="none",
+        zorder=7,
+        label="end of a rollout" if index == 0 else None,
+    )
+
+
+def _legend_and_title(fig: Figure, first_panel: Axes, params: RenderParams, n_panels: int) -> None:
+    """One legend for all panels (the first panel's entries) and the figure's title, then the
+    layout that leaves room for the title."""
+    size = params.panel_size
     # One legend for all panels, below them, where it covers no data; as many columns as the
     # figure's width holds (about 1.9 inches per entry).
-    handles, labels = axes_list[0].get_legend_handles_labels()
-    columns = max(1, min(len(labels), int(size * len(behaviours) / 1.9)))
+    handles, labels = first_panel.get_legend_handles_labels()
+    columns = max(1, min(len(labels), int(size * n_panels / 1.9)))
     fig.legend(
         handles,
         labels,
@@ -196,18 +216,11 @@ def render_environment(
         f"{params.n_rollouts} rollouts x {params.n_steps} s per behaviour next to the parked "
         "robot; arrows: MDP policy"
     )
-    wrapped = textwrap.fill(title, width=max(30, int(size * len(behaviours) * 11)))
+    wrapped = textwrap.fill(title, width=max(30, int(size * n_panels * 11)))
     fig.suptitle(wrapped)
     # Room for the title's lines above the panels (0.25 inch a line, 0.15 inch of margin).
     lines = wrapped.count("\n") + 1
     fig.tight_layout(rect=(0, 0, 1, 1 - (0.25 * lines + 0.15) / fig.get_figheight()))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / f"{environment.name}.png"
-    # The legend hangs below the panels: the saved area grows to hold it and the title, so
-    # that neither is cropped however few panels there are (one panel is narrower than both).
-    fig.savefig(path, dpi=params.dpi, bbox_inches="tight")
-    plt.close(fig)
-    return path
 
 
 def config_file(conf: Path, group: str, name: str) -> Path:
