@@ -1,15 +1,23 @@
-"""Checks shared by the config loaders: every error names the file, the key path and the value.
+"""The one config validator: every error names the file, the key path and the value.
 
 The loaders of :mod:`envs2d.environment` and :mod:`envs2d.behaviour` take a plain mapping (what a
 YAML file or the Hydra layer holds) and a ``source`` string naming where it came from, and reject
-anything malformed before a simulation runs (S9).
+anything malformed before a simulation runs (S9); they read each value with a :class:`Checker`.
+Every other config block is a frozen parameter dataclass, read field by field from its type hints
+by :func:`read_dataclass` (built on the same :class:`Checker`): ``pipeline.settings.config`` reads
+a trial's blocks with it, :mod:`envs2d.files` the world's file for the render command.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import math
-from collections.abc import Collection, Mapping
+import re
+import types
+import typing
+from collections.abc import Callable, Collection, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 
@@ -136,3 +144,195 @@ class Checker:
         """Return a pair of ints."""
         a, b = self.sequence(value, key, 2)
         return self.integer(a, f"{key}[0]"), self.integer(b, f"{key}[1]")
+
+
+@dataclass(frozen=True)
+class Range:
+    """The values a numeric setting may take: ``low <= value <= high`` (or ``<`` if open)."""
+
+    low: float = -math.inf
+    high: float = math.inf
+    open_low: bool = False
+    open_high: bool = False
+
+    def admits(self, value: float) -> bool:
+        """Whether ``value`` lies in the range."""
+        above = value > self.low if self.open_low else value >= self.low
+        below = value < self.high if self.open_high else value <= self.high
+        return above and below
+
+    def __str__(self) -> str:
+        if math.isinf(self.low) and math.isinf(self.high):
+            return "any finite number"
+        if math.isinf(self.high):
+            return f"{'>' if self.open_low else '>='} {self.low:g}"
+        left, right = "(" if self.open_low else "[", ")" if self.open_high else "]"
+        return f"in {left}{self.low:g}, {self.high:g}{right}"
+
+
+POSITIVE = Range(0.0, open_low=True)
+NON_NEGATIVE = Range(0.0)
+AT_LEAST_ONE = Range(1.0)
+AT_LEAST_TWO = Range(2.0)
+UNIT_INTERVAL = Range(0.0, 1.0)
+ANY_FINITE = Range()
+
+
+def range_checker(
+    ranges: Mapping[str, Range], error_type: type[ConfigError] = ConfigError
+) -> Callable[[float, str, str], None]:
+    """A range check by dotted key (``world.noise_sigma``; list items share their list's range).
+
+    The returned ``check(value, source, key)`` raises ``error_type`` if ``value`` lies outside
+    the range of ``key``; a key without a range passes.
+    """
+
+    def check(value: float, source: str, key: str) -> None:
+        allowed = ranges.get(re.sub(r"\[\d+\]", "", key))
+        if allowed is not None and not allowed.admits(value):
+            raise error_type(source, key, value, f"must be {allowed}")
+
+    return check
+
+
+def _no_range(value: float, source: str, key: str) -> None:
+    """The range check of a reader without ranges: every finite number passes."""
+
+
+@dataclass(frozen=True)
+class _Reader:
+    """One read of a dataclass tree: the error raised and the range check of every number."""
+
+    source: str
+    error_type: type[ConfigError]
+    check_range: Callable[[float, str, str], None]
+
+    def fail(self, key: str, value: object, reason: str) -> ConfigError:
+        return self.error_type(self.source, key, value, reason)
+
+    def number(self, value: Any, annotation: Any, key: str) -> Any:
+        """A float or an int (finite, never a bool), range-checked (:class:`Checker`)."""
+        checker = Checker(self.source, self.error_type)
+        number = checker.real(value, key) if annotation is float else checker.integer(value, key)
+        self.check_range(number, self.source, key)
+        return number
+
+    def items(self, value: Any, args: tuple[Any, ...], key: str) -> tuple[Any, ...]:
+        """A tuple field: ``tuple[X, ...]`` of any length, or ``tuple[X, Y]`` of fixed length."""
+        if not isinstance(value, list | tuple):
+            raise self.fail(key, value, "expected a list")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(self.convert(v, args[0], f"{key}[{i}]") for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise self.fail(key, value, f"expected a list of {len(args)} items")
+        return tuple(
+            self.convert(v, a, f"{key}[{i}]")
+            for i, (v, a) in enumerate(zip(value, args, strict=True))
+        )
+
+    def free_mapping(self, value: Any, key: str) -> dict[str, Any]:
+        """A ``dict`` field: a free-form block (IPOPT options) whose numbers are checked."""
+        if not isinstance(value, Mapping):
+            raise self.fail(key, value, "expected a mapping")
+        for name, item in value.items():
+            if isinstance(item, int | float) and not isinstance(item, bool):
+                Checker(self.source, self.error_type).real(item, f"{key}.{name}")
+                self.check_range(item, self.source, f"{key}.{name}")
+        return dict(value)
+
+    def convert(self, value: Any, annotation: Any, key: str) -> Any:
+        """Check and convert one config value against a dataclass field annotation."""
+        origin = typing.get_origin(annotation)
+        args = typing.get_args(annotation)
+        if origin in (typing.Union, types.UnionType):
+            if value is None and type(None) in args:
+                return None
+            (inner,) = [a for a in args if a is not type(None)]
+            return self.convert(value, inner, key)
+        if dataclasses.is_dataclass(annotation):
+            return self.dataclass(typing.cast(type, annotation), value, key)
+        if annotation is float or annotation is int:
+            return self.number(value, annotation, key)
+        if annotation is bool:
+            if not isinstance(value, bool):
+                raise self.fail(key, value, "expected true or false")
+            return value
+        if annotation is str:
+            if not isinstance(value, str):
+                raise self.fail(key, value, "expected a string")
+            return value
+        if origin is tuple:
+            return self.items(value, args, key)
+        if origin is dict:
+            return self.free_mapping(value, key)
+        raise TypeError(f"unsupported field annotation {annotation!r} at {key}")
+
+    def dataclass(self, cls: type[Any], mapping: Any, key: str) -> Any:
+        """Build ``cls`` from ``mapping`` (:func:`read_dataclass`)."""
+        if not isinstance(mapping, Mapping):
+            raise self.fail(key, mapping, "expected a mapping")
+        hints = typing.get_type_hints(cls)
+        fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+        for name in mapping:
+            if name not in fields:
+                raise self.fail(f"{key}.{name}", mapping[name], unknown_key_reason(name, fields))
+        kwargs: dict[str, Any] = {}
+        for name, f in fields.items():
+            if name in mapping:
+                kwargs[name] = self.convert(mapping[name], hints[name], f"{key}.{name}")
+            elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise self.fail(f"{key}.{name}", None, "missing required key")
+        try:
+            return cls(**kwargs)
+        except (ValueError, TypeError) as error:
+            raise self.rejected(error, mapping, key) from error
+
+    def rejected(self, error: Exception, mapping: Mapping[str, Any], key: str) -> ConfigError:
+        """The error of a value the dataclass's own ``__post_init__`` rejected."""
+        # Dataclass checks start their message with the field they reject ("omega_max must
+        # be > 0"); name that key and its value rather than the whole block.
+        message = str(error)
+        field_name = message.split(" ", 1)[0]
+        if field_name in mapping:
+            # "omega_max must be > 0, got -1.0" -> "must be > 0": the key and the value are
+            # named by the error itself.
+            reason = re.sub(r",? got .*$", "", message[len(field_name) :].strip())
+            return self.fail(f"{key}.{field_name}", mapping[field_name], reason or message)
+        return self.fail(key, dict(mapping), message)
+
+
+def read_dataclass(
+    cls: type[Any],
+    mapping: Any,
+    source: str,
+    key: str,
+    error_type: type[ConfigError] = ConfigError,
+    check_range: Callable[[float, str, str], None] = _no_range,
+) -> Any:
+    """Build the frozen dataclass ``cls`` from a config mapping, field by field.
+
+    Parameters
+    ----------
+    cls : type
+        A dataclass type; its fields are the allowed keys, its defaults the values of keys left
+        out. Fields may be ``float``, ``int``, ``bool``, ``str``, ``X | None``, tuples
+        (``tuple[X, ...]`` or of fixed length), ``dict`` (a free-form block) or dataclasses.
+    mapping : Mapping
+        The config block.
+    source : str
+        The config file the block comes from, repeated in every error.
+    key : str
+        Key path of the block (e.g. ``world``), prefixed to every error's key.
+    error_type : type of ConfigError
+        The error raised.
+    check_range : callable, optional
+        ``check_range(value, source, key)`` of every number read (:func:`range_checker`); by
+        default numbers need only be finite.
+
+    Raises
+    ------
+    ConfigError
+        Of ``error_type``: unknown key, missing required key, wrong type, or a value the
+        dataclass rejects.
+    """
+    return _Reader(source, error_type, check_range).dataclass(cls, mapping, key)

@@ -15,18 +15,28 @@ import dataclasses
 import itertools
 import math
 import re
-import types
 import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from envs2d import validation
 from envs2d.behaviour import HumanBehaviour, load_behaviour
 from envs2d.dataset import DatasetParams
 from envs2d.environment import Environment, load_environment
 from envs2d.grid import Grid
-from envs2d.validation import Checker, ConfigError, unknown_key_reason
+from envs2d.validation import (
+    ANY_FINITE,
+    AT_LEAST_ONE,
+    AT_LEAST_TWO,
+    NON_NEGATIVE,
+    POSITIVE,
+    UNIT_INTERVAL,
+    ConfigError,
+    Range,
+    range_checker,
+)
 from envs2d.world import WorldParams
 from pipeline.method.codegen import CodegenOptions
 from pipeline.method.ellipsoids import ReachabilityParams
@@ -67,41 +77,10 @@ class SettingsError(ConfigError):
     """A composed config is invalid; the message names the file, the key and the value."""
 
 
-@dataclass(frozen=True)
-class Range:
-    """The values a numeric setting may take: ``low <= value <= high`` (or ``<`` if open)."""
-
-    low: float = -math.inf
-    high: float = math.inf
-    open_low: bool = False
-    open_high: bool = False
-
-    def admits(self, value: float) -> bool:
-        """Whether ``value`` lies in the range."""
-        above = value > self.low if self.open_low else value >= self.low
-        below = value < self.high if self.open_high else value <= self.high
-        return above and below
-
-    def __str__(self) -> str:
-        if math.isinf(self.low) and math.isinf(self.high):
-            return "any finite number"
-        if math.isinf(self.high):
-            return f"{'>' if self.open_low else '>='} {self.low:g}"
-        left, right = "(" if self.open_low else "[", ")" if self.open_high else "]"
-        return f"in {left}{self.low:g}, {self.high:g}{right}"
-
-
 #: Largest planning horizon ``robot.horizon`` (T = 4 in the paper, S4). The NLP grows faster
 #: than linearly in T: at T = 20 one step's solve took 2.5 s on this machine, and T = 200 did
 #: not finish a 2-step trial in 200 s, so a larger value is a typo, not an experiment.
 MAX_HORIZON = 20
-
-POSITIVE = Range(0.0, open_low=True)
-NON_NEGATIVE = Range(0.0)
-AT_LEAST_ONE = Range(1.0)
-AT_LEAST_TWO = Range(2.0)
-UNIT_INTERVAL = Range(0.0, 1.0)
-ANY_FINITE = Range()
 
 #: The range of every numeric setting, by its dotted key (list items share their list's
 #: range). Positions and box bounds are finite numbers whose relations are checked in
@@ -185,11 +164,8 @@ SETTING_RANGES: dict[str, Range] = {
 }
 
 
-def check_range(value: float, source: str, key: str) -> None:
-    """Raise :class:`SettingsError` if ``value`` lies outside the range of ``key``."""
-    allowed = SETTING_RANGES.get(re.sub(r"\[\d+\]", "", key))
-    if allowed is not None and not allowed.admits(value):
-        raise SettingsError(source, key, value, f"must be {allowed}")
+#: The range check of every number read into the settings (raises :class:`SettingsError`).
+check_range = range_checker(SETTING_RANGES, SettingsError)
 
 
 @dataclass(frozen=True)
@@ -328,113 +304,14 @@ class TrialSettings:
 # ---------------------------------------------------------------------------- generic reader
 
 
-def _convert(value: Any, annotation: Any, source: str, key: str) -> Any:
-    """Check and convert one config value against a dataclass field annotation."""
-
-    def fail(reason: str) -> SettingsError:
-        return SettingsError(source, key, value, reason)
-
-    origin = typing.get_origin(annotation)
-    args = typing.get_args(annotation)
-    if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        (inner,) = [a for a in args if a is not type(None)]
-        return _convert(value, inner, source, key)
-    if dataclasses.is_dataclass(annotation):
-        return read_dataclass(annotation, value, source, key)  # type: ignore[arg-type]
-    # Numbers are read by the same checks as the envs2d loaders (finite, never a bool).
-    if annotation is float:
-        number = Checker(source, SettingsError).real(value, key)
-        check_range(number, source, key)
-        return number
-    if annotation is int:
-        integer = Checker(source, SettingsError).integer(value, key)
-        check_range(integer, source, key)
-        return integer
-    if annotation is bool:
-        if not isinstance(value, bool):
-            raise fail("expected true or false")
-        return value
-    if annotation is str:
-        if not isinstance(value, str):
-            raise fail("expected a string")
-        return value
-    if origin is tuple:
-        if not isinstance(value, list | tuple):
-            raise fail("expected a list")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(v, args[0], source, f"{key}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise fail(f"expected a list of {len(args)} items")
-        return tuple(
-            _convert(v, a, source, f"{key}[{i}]")
-            for i, (v, a) in enumerate(zip(value, args, strict=True))
-        )
-    if origin is dict:
-        if not isinstance(value, Mapping):
-            raise fail("expected a mapping")
-        for name, item in value.items():  # numbers of a free-form block (IPOPT options)
-            if isinstance(item, int | float) and not isinstance(item, bool):
-                Checker(source, SettingsError).real(item, f"{key}.{name}")
-                check_range(item, source, f"{key}.{name}")
-        return dict(value)
-    raise TypeError(f"unsupported field annotation {annotation!r} at {key}")
-
-
 def read_dataclass(cls: type[Any], mapping: Any, source: str, key: str) -> Any:
-    """Build the frozen dataclass ``cls`` from a config mapping, field by field.
+    """Build the frozen dataclass ``cls`` from a config block, every number range-checked.
 
-    Parameters
-    ----------
-    cls : type
-        A dataclass type; its fields are the allowed keys, its defaults the values of keys left
-        out.
-    mapping : Mapping
-        The config block.
-    source : str
-        The config file the block comes from, repeated in every error.
-    key : str
-        Key path of the block (e.g. ``world``), prefixed to every error's key.
-
-    Raises
-    ------
-    SettingsError
-        Unknown key, missing required key, wrong type, or a value the dataclass rejects.
+    :func:`envs2d.validation.read_dataclass` with :class:`SettingsError` and
+    :data:`SETTING_RANGES`; ``source`` is the file named in every error, ``key`` the block's key
+    path (``world``).
     """
-    if not isinstance(mapping, Mapping):
-        raise SettingsError(source, key, mapping, "expected a mapping")
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    for name in mapping:
-        if name not in fields:
-            raise SettingsError(
-                source,
-                f"{key}.{name}",
-                mapping[name],
-                unknown_key_reason(name, fields),
-            )
-    kwargs: dict[str, Any] = {}
-    for name, f in fields.items():
-        if name in mapping:
-            kwargs[name] = _convert(mapping[name], hints[name], source, f"{key}.{name}")
-        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-            raise SettingsError(source, f"{key}.{name}", None, "missing required key")
-    try:
-        return cls(**kwargs)
-    except (ValueError, TypeError) as error:
-        # Dataclass checks start their message with the field they reject ("omega_max must
-        # be > 0"); name that key and its value rather than the whole block.
-        message = str(error)
-        field_name = message.split(" ", 1)[0]
-        if field_name in mapping:
-            # "omega_max must be > 0, got -1.0" -> "must be > 0": the key and the value are
-            # named by the error itself.
-            reason = re.sub(r",? got .*$", "", message[len(field_name) :].strip())
-            raise SettingsError(
-                source, f"{key}.{field_name}", mapping[field_name], reason or message
-            ) from error
-        raise SettingsError(source, key, dict(mapping), message) from error
+    return validation.read_dataclass(cls, mapping, source, key, SettingsError, check_range)
 
 
 # ---------------------------------------------------------------------------- the trial
