@@ -418,10 +418,39 @@ def blame(error: ConfigError, overrides: Sequence[str]) -> ConfigError:
     return type(error)(source, shown, error.value, error.reason)
 
 
+@dataclass(frozen=True)
+class _Blocks:
+    """The typed blocks of one config, the fidelity switches routed (:func:`_read_blocks`)."""
+
+    world: WorldParams
+    grid: Grid
+    environment: Environment
+    behaviour: HumanBehaviour
+    planner: PlannerConfig
+    robot: RobotParams
+    reachability: ReachabilityParams
+    safety: SafetyConfig
+    gp: GPParams
+    loop: LoopParams
+    solver: SolverOptions
+    fidelity: FidelityParams
+    codegen: CodegenOptions
+
+    @property
+    def rollout_steps(self) -> int:
+        """Steps of each initial rollout: ``loop.dataset_steps`` (S2.5), or the original's cap
+        ``fidelity.dataset_max_steps`` under ``dataset_rule: original`` (ORIGINAL 2.6)."""
+        if self.fidelity.is_original("dataset_rule"):
+            return self.fidelity.dataset_max_steps
+        return self.loop.dataset_steps
+
+
 def build_settings(
     config: Mapping[str, Any], sources: Mapping[str, str] | None = None
 ) -> TrialSettings:
     """Validate a resolved config and build the settings of its trial.
+
+    The first problem found is reported: groups, blocks, blocks together, top keys, names.
 
     Parameters
     ----------
@@ -445,12 +474,43 @@ def build_settings(
     for group in GROUPS:
         if group not in config:
             raise SettingsError(top, group, None, "missing config group")
+    blocks = _read_blocks(config, src, top)
+    _check_blocks(blocks, src)
+    trial, seed = _read_trial_and_seed(config, top)
+    _check_gp_capacity(blocks, src)
+    spec = _planner_spec(blocks)
+    dataset = _dataset_params(blocks)
+    experiment = config.get("experiment_name", "single")
+    results_dir = _results_dir(config, blocks, experiment, src, top)
+    names = (blocks.environment.name, blocks.behaviour.name, blocks.planner.name)
+    return TrialSettings(
+        key=TrialKey(*names, trial=trial),
+        experiment=str(experiment),
+        base_seed=seed,
+        environment=blocks.environment,
+        behaviour=blocks.behaviour,
+        world=blocks.world,
+        dataset=dataset,
+        planner=spec,
+        planner_config=blocks.planner,
+        gp=blocks.gp,
+        loop=blocks.loop,
+        safety=blocks.safety,
+        results_dir=results_dir,
+        config=dict(config),
+        fidelity=blocks.fidelity,
+        codegen=blocks.codegen,
+    )
 
+
+def _read_blocks(config: Mapping[str, Any], src: Mapping[str, str], top: str) -> _Blocks:
+    """Read every block into its dataclass and route the fidelity switches into the world,
+    the reachability and the solver (:func:`_apply_fidelity`)."""
     world = read_dataclass(WorldParams, config["world"], src["world"], "world")
     grid = Grid(world.grid)
     environment = load_environment(config["env"], src["env"], grid)
     behaviour = load_behaviour(config["human"], src["human"])
-    planner_config = read_dataclass(PlannerConfig, config["planner"], src["planner"], "planner")
+    planner = read_dataclass(PlannerConfig, config["planner"], src["planner"], "planner")
     robot = read_dataclass(RobotParams, config["robot"], src["robot"], "robot")
     reachability = read_dataclass(
         ReachabilityParams, config["reachability"], src["reachability"], "reachability"
@@ -470,26 +530,48 @@ def build_settings(
     codegen = read_dataclass(
         CodegenOptions, config.get("codegen", {}), src.get("codegen", top), "codegen"
     )
+    return _Blocks(
+        world=world,
+        grid=grid,
+        environment=environment,
+        behaviour=behaviour,
+        planner=planner,
+        robot=robot,
+        reachability=reachability,
+        safety=safety,
+        gp=gp,
+        loop=loop,
+        solver=solver,
+        fidelity=fidelity,
+        codegen=codegen,
+    )
 
-    if (
-        planner_config.safety == "casi"
-        and planner_config.omega_max != planner_config.omega_max_judged
-    ):
+
+def _check_blocks(blocks: _Blocks, src: Mapping[str, str]) -> None:
+    """Blocks that contradict each other: a CASI planner judged at another Omega_max (S8), a
+    robot step other than the world's, positions outside their boxes (:func:`_check_positions`).
+    """
+    planner = blocks.planner
+    if planner.safety == "casi" and planner.omega_max != planner.omega_max_judged:
         raise SettingsError(
             src["planner"],
             "planner.omega_max_judged",
-            planner_config.omega_max_judged,
-            f"a CASI planner is judged at its own Omega_max (S8): {planner_config.omega_max}",
+            planner.omega_max_judged,
+            f"a CASI planner is judged at its own Omega_max (S8): {planner.omega_max}",
         )
-    if not math.isclose(world.step_duration, robot.dt):
+    if not math.isclose(blocks.world.step_duration, blocks.robot.dt):
         raise SettingsError(
             src["robot"],
             "robot.dt",
-            robot.dt,
+            blocks.robot.dt,
             f"must equal the world's step (world.substeps_per_step x world.substep = "
-            f"{world.step_duration} s), or the robot would not move as the planner predicts",
+            f"{blocks.world.step_duration} s), or the robot would not move as the planner predicts",
         )
-    _check_positions(environment, grid, loop, robot, src)
+    _check_positions(blocks.environment, blocks.grid, blocks.loop, blocks.robot, src)
+
+
+def _read_trial_and_seed(config: Mapping[str, Any], top: str) -> tuple[int, int]:
+    """The top-level ``trial`` (in ``0 .. n_trials - 1``) and ``seed`` (S1.5)."""
     n_trials = config.get("n_trials", 30)
     trial = config.get("trial")
     if isinstance(n_trials, bool) or not isinstance(n_trials, int) or n_trials < 1:
@@ -505,60 +587,84 @@ def build_settings(
     seed = config.get("seed")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise SettingsError(top, "seed", seed, "expected a non-negative integer")
-    rollout_steps = (
-        fidelity.dataset_max_steps if fidelity.is_original("dataset_rule") else loop.dataset_steps
-    )
-    if gp.max_points < len(loop.dataset_starts) * rollout_steps + loop.max_steps:
+    return trial, seed
+
+
+def _check_gp_capacity(blocks: _Blocks, src: Mapping[str, str]) -> None:
+    """The GP's buffers must hold the initial dataset plus one pair per step (S3, S2.5)."""
+    gp, loop = blocks.gp, blocks.loop
+    if gp.max_points < len(loop.dataset_starts) * blocks.rollout_steps + loop.max_steps:
         raise SettingsError(
             src["gp"],
             "gp.max_points",
             gp.max_points,
             "must hold the initial dataset plus one pair per step "
-            f"({len(loop.dataset_starts)} x {rollout_steps} + {loop.max_steps})",
+            f"({len(loop.dataset_starts)} x {blocks.rollout_steps} + {loop.max_steps})",
         )
 
-    spec = PlannerSpec(
-        safety=typing.cast(Any, planner_config.safety),
-        safety_params=SafetyParams(
-            omega_max=(
-                planner_config.omega_max
-                if planner_config.omega_max is not None
-                else planner_config.omega_max_judged
-            ),
-            restitution=safety.restitution,
-            robot_mass=safety.robot_mass,
-            human_mass=safety.human_mass,
-            theta1=safety.theta1,
-            theta2=safety.theta2,
-            **(
-                {
-                    "ca_shape_jitter": fidelity.original_ca_shape_jitter,
-                    "ca_margin": fidelity.original_ca_margin,
-                }
-                if fidelity.is_original("ca_constraint")
-                else {}
-            ),
+
+def _planner_spec(blocks: _Blocks) -> PlannerSpec:
+    """What the planner solves (S1.4, S4-S6): its safety definition and every parameter."""
+    planner, safety, fidelity = blocks.planner, blocks.safety, blocks.fidelity
+    original_ca = (
+        {
+            "ca_shape_jitter": fidelity.original_ca_shape_jitter,
+            "ca_margin": fidelity.original_ca_margin,
+        }
+        if fidelity.is_original("ca_constraint")
+        else {}
+    )
+    safety_params = SafetyParams(
+        omega_max=(
+            planner.omega_max if planner.omega_max is not None else planner.omega_max_judged
         ),
-        robot=robot,
-        reachability=reachability,
-        solver=solver,
-        gp_max_points=gp.max_points,
+        restitution=safety.restitution,
+        robot_mass=safety.robot_mass,
+        human_mass=safety.human_mass,
+        theta1=safety.theta1,
+        theta2=safety.theta2,
+        **original_ca,
+    )
+    return PlannerSpec(
+        safety=typing.cast(Any, planner.safety),
+        safety_params=safety_params,
+        robot=blocks.robot,
+        reachability=blocks.reachability,
+        solver=blocks.solver,
+        gp_max_points=blocks.gp.max_points,
         surrogate_form=fidelity.surrogate,
         nlp_form=fidelity.nlp_formulation,
     )
-    dataset = DatasetParams(
-        starts=loop.dataset_starts,
-        steps_per_rollout=rollout_steps,
-        robot_position=robot.start,
-        stop_at_goal=fidelity.is_original("dataset_rule"),
+
+
+def _dataset_params(blocks: _Blocks) -> DatasetParams:
+    """How the initial dataset is collected (S2.5; ORIGINAL 2.6 under ``dataset_rule``)."""
+    return DatasetParams(
+        starts=blocks.loop.dataset_starts,
+        steps_per_rollout=blocks.rollout_steps,
+        robot_position=blocks.robot.start,
+        stop_at_goal=blocks.fidelity.is_original("dataset_rule"),
     )
-    experiment = config.get("experiment_name", "single")
-    for source, name_key, name in (
-        (src["env"], "env.name", environment.name),
-        (src["human"], "human.name", behaviour.name),
-        (src["planner"], "planner.name", planner_config.name),
-        (top, "experiment_name", experiment),
-    ):
+
+
+def _results_dir(
+    config: Mapping[str, Any],
+    blocks: _Blocks,
+    experiment: Any,
+    src: Mapping[str, str],
+    top: str,
+) -> Path:
+    """The results folder, after the names that become its sub-folders (records.layout).
+
+    Every name must be a safe folder name; the folder must be one (or not exist yet); then the
+    names of the env, human and planner files must equal their file names.
+    """
+    named = (
+        (src["env"], "env.name", blocks.environment.name),
+        (src["human"], "human.name", blocks.behaviour.name),
+        (src["planner"], "planner.name", blocks.planner.name),
+    )
+    for source, name_key, name in (*named, (top, "experiment_name", experiment)):
         problem = name_problem(name)
         if problem is not None:  # names become folders under results_dir (records.layout)
             raise SettingsError(source, name_key, name, problem)
@@ -567,36 +673,9 @@ def build_settings(
         raise SettingsError(top, "results_dir", results_dir, "expected a folder name")
     if Path(results_dir).exists() and not Path(results_dir).is_dir():
         raise SettingsError(top, "results_dir", results_dir, "exists and is not a folder")
-    for source, name_key, name in (
-        (src["env"], "env.name", environment.name),
-        (src["human"], "human.name", behaviour.name),
-        (src["planner"], "planner.name", planner_config.name),
-    ):
+    for source, name_key, name in named:
         _check_name_is_file_name(source, name_key, name)
-    key = TrialKey(
-        env=environment.name,
-        human=behaviour.name,
-        planner=planner_config.name,
-        trial=trial,
-    )
-    return TrialSettings(
-        key=key,
-        experiment=str(experiment),
-        base_seed=seed,
-        environment=environment,
-        behaviour=behaviour,
-        world=world,
-        dataset=dataset,
-        planner=spec,
-        planner_config=planner_config,
-        gp=gp,
-        loop=loop,
-        safety=safety,
-        results_dir=Path(results_dir),
-        config=dict(config),
-        fidelity=fidelity,
-        codegen=codegen,
-    )
+    return Path(results_dir)
 
 
 def file_choice(source: str, group: str) -> str | None:
