@@ -9,7 +9,9 @@ Usage::
 ``--env`` and ``--human`` take a config name (``env1``, as in ``env=env1`` elsewhere: the file
 ``CONF/env/env1.yaml``) or a path to a YAML file. One PNG per environment, one panel per
 behaviour: the box, the obstacle, the policy's move in every cell, the goal, the parked robot
-(S2.5) and a few noisy human rollouts, each ending in a marked point.
+(S2.5) and a few noisy human rollouts, each ending in a marked point. The world's numbers and the
+parked robot are read from ``CONF/world/default.yaml`` and ``CONF/robot/default.yaml``, the files
+a trial's settings read.
 """
 
 from __future__ import annotations
@@ -26,11 +28,20 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
 from envs2d.behaviour import HumanBehaviour
+from envs2d.dataset import DatasetParams
 from envs2d.environment import Environment
-from envs2d.files import CONF_DIR, YamlSyntaxError, load_behaviour_file, load_environment_file
+from envs2d.files import (
+    CONF_DIR,
+    YamlSyntaxError,
+    load_behaviour_file,
+    load_environment_file,
+    load_robot_start,
+    load_world_file,
+)
 from envs2d.grid import FloatArray, Grid
 from envs2d.mdp import ACTIONS, Policy, solve_policy
 from envs2d.validation import ConfigError
@@ -54,8 +65,8 @@ class RenderParams:
     """Environment steps per rollout."""
     seed: int = 0
     """Entropy of the rollouts' ``SeedSequence``."""
-    robot_position: tuple[float, float] = (0.4, 0.0)
-    """The parked robot (S2.5)."""
+    robot_position: tuple[float, float] = DatasetParams.robot_position
+    """The parked robot (S2.5); the command reads it from ``CONF/robot/default.yaml``."""
     panel_size: float = 4.0
     """Width and height of one panel in inches."""
     dpi: int = 120
@@ -157,33 +168,51 @@ def render_environment(
         for r in range(params.n_rollouts):
             rng = np.random.default_rng(seeds[b * params.n_rollouts + r])
             rollout = simulate_rollout(environment, behaviour, rng, policy, params, world_params)
-            colour = ROLLOUT_COLOURS[r % len(ROLLOUT_COLOURS)]
-            ax.plot(
-                rollout[:, 0],
-                rollout[:, 1],
-                lw=0.9,
-                color=colour,
-                alpha=0.85,
-                zorder=3,
-                label=f"rollout {r + 1}",
-            )
-            # End markers above everything else (paths, goal), white-edged to stand out.
-            ax.plot(
-                *rollout[-1],
-                marker="X",
-                ms=10,
-                color=colour,
-                mec="white",
-                mew=1.2,
-                ls="none",
-                zorder=7,
-                label="end of a rollout" if r == 0 else None,
-            )
+            draw_rollout(ax, rollout, r)
         ax.set_title(f"{environment.name}: {behaviour.label} ({behaviour.name})")
-    # One legend for all panels, below them, where it covers no data; as many columns as the
-    # figure's width holds (about 1.9 inches per entry).
-    handles, labels = axes_list[0].get_legend_handles_labels()
-    columns = max(1, min(len(labels), int(size * len(behaviours) / 1.9)))
+    _add_legend_and_title(fig, axes_list[0], params, len(behaviours))
+    out_dir.mkdir(parents=True, exist_ok=True)
+    path = out_dir / f"{environment.name}.png"
+    # The legend hangs below the panels: the saved area grows to hold it and the title, so
+    # that neither is cropped however few panels there are (one panel is narrower than both).
+    fig.savefig(path, dpi=params.dpi, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def draw_rollout(ax: Axes, rollout: FloatArray, index: int) -> None:
+    """Draw rollout number ``index`` (from 0) of a panel: its path and its end point."""
+    colour = ROLLOUT_COLOURS[index % len(ROLLOUT_COLOURS)]
+    ax.plot(
+        rollout[:, 0],
+        rollout[:, 1],
+        lw=0.9,
+        color=colour,
+        alpha=0.85,
+        zorder=3,
+        label=f"rollout {index + 1}",
+    )
+    # End markers above everything else (paths, goal), white-edged to stand out.
+    ax.plot(
+        *rollout[-1],
+        marker="X",
+        ms=10,
+        color=colour,
+        mec="white",
+        mew=1.2,
+        ls="none",
+        zorder=7,
+        label="end of a rollout" if index == 0 else None,
+    )
+
+
+def _add_legend_and_title(fig: Figure, first: Axes, params: RenderParams, n_panels: int) -> None:
+    """One legend for all panels, below them, and the title above, with room for both."""
+    # Below the panels, where it covers no data; as many columns as the figure's width holds
+    # (about 1.9 inches per entry).
+    size = params.panel_size
+    handles, labels = first.get_legend_handles_labels()
+    columns = max(1, min(len(labels), int(size * n_panels / 1.9)))
     fig.legend(
         handles,
         labels,
@@ -196,18 +225,11 @@ def render_environment(
         f"{params.n_rollouts} rollouts x {params.n_steps} s per behaviour next to the parked "
         "robot; arrows: MDP policy"
     )
-    wrapped = textwrap.fill(title, width=max(30, int(size * len(behaviours) * 11)))
+    wrapped = textwrap.fill(title, width=max(30, int(size * n_panels * 11)))
     fig.suptitle(wrapped)
     # Room for the title's lines above the panels (0.25 inch a line, 0.15 inch of margin).
     lines = wrapped.count("\n") + 1
     fig.tight_layout(rect=(0, 0, 1, 1 - (0.25 * lines + 0.15) / fig.get_figheight()))
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / f"{environment.name}.png"
-    # The legend hangs below the panels: the saved area grows to hold it and the title, so
-    # that neither is cropped however few panels there are (one panel is narrower than both).
-    fig.savefig(path, dpi=params.dpi, bbox_inches="tight")
-    plt.close(fig)
-    return path
 
 
 def config_file(conf: Path, group: str, name: str) -> Path:
@@ -280,11 +302,16 @@ def main(argv: Sequence[str] | None = None) -> None:
             key=lambda b: PAPER_ORDER.index(b.name) if b.name in PAPER_ORDER else len(PAPER_ORDER),
         )
         environments = [load_environment_file(env_file) for env_file in env_files]
+        # The world and the parked robot of the trials: the same files the experiment reads.
+        world_params = load_world_file(args.conf / "world" / "default.yaml")
+        robot = load_robot_start(args.conf / "robot" / "default.yaml")
     except (ConfigError, YamlSyntaxError) as error:  # one line, not a traceback
         parser.exit(2, f"error: {error}\n")
-    params = RenderParams(n_rollouts=args.rollouts, n_steps=args.steps, seed=args.seed)
+    params = RenderParams(
+        n_rollouts=args.rollouts, n_steps=args.steps, seed=args.seed, robot_position=robot
+    )
     for environment in environments:
-        written = render_environment(environment, behaviours, args.out, params)
+        written = render_environment(environment, behaviours, args.out, params, world_params)
         print(written)
 
 

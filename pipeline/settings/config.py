@@ -25,11 +25,11 @@ from envs2d import validation
 from envs2d.behaviour import HumanBehaviour, load_behaviour
 from envs2d.dataset import DatasetParams
 from envs2d.environment import Environment, load_environment
+from envs2d.files import WORLD_RANGES
 from envs2d.grid import Grid
 from envs2d.validation import (
     ANY_FINITE,
     AT_LEAST_ONE,
-    AT_LEAST_TWO,
     NON_NEGATIVE,
     POSITIVE,
     UNIT_INTERVAL,
@@ -86,29 +86,7 @@ MAX_HORIZON = 20
 #: range). Positions and box bounds are finite numbers whose relations are checked in
 #: :func:`build_settings`; rewards of the MDP (S2.1) may have any sign.
 SETTING_RANGES: dict[str, Range] = {
-    "world.grid.n_cells": AT_LEAST_TWO,
-    "world.grid.first_centre": ANY_FINITE,
-    "world.grid.last_centre": ANY_FINITE,
-    "world.mdp.step_reward": ANY_FINITE,
-    "world.mdp.goal_bonus": ANY_FINITE,
-    "world.mdp.obstacle_penalty": ANY_FINITE,
-    "world.mdp.tolerance": POSITIVE,
-    "world.mdp.max_sweeps": AT_LEAST_ONE,
-    "world.reference.seconds_per_cell": POSITIVE,
-    "world.reference.min_cells": AT_LEAST_ONE,
-    "world.qp.step": POSITIVE,
-    "world.qp.min_horizon": AT_LEAST_ONE,
-    "world.qp.applied_duration": POSITIVE,
-    "world.human_mass": POSITIVE,
-    "world.human_radius": POSITIVE,
-    "world.contact_distance": POSITIVE,
-    "world.noise_sigma": NON_NEGATIVE,
-    "world.substep": POSITIVE,
-    "world.substeps_per_step": AT_LEAST_ONE,
-    "world.wall_thickness": POSITIVE,
-    "world.collision_slop": NON_NEGATIVE,
-    "world.solver_iterations": AT_LEAST_ONE,
-    "world.max_projection_passes": NON_NEGATIVE,
+    **WORLD_RANGES,
     "planner.omega_max": POSITIVE,
     "planner.omega_max_judged": POSITIVE,
     "robot.start": ANY_FINITE,

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from pathlib import Path
 from unittest.mock import patch
 
@@ -12,6 +13,7 @@ from matplotlib.figure import Figure
 from envs2d import render
 from envs2d.files import CONF_DIR, load_behaviour_file, load_environment_file
 from envs2d.render import config_file, main, render_environment
+from envs2d.world import WorldParams
 
 
 def test_render_writes_one_png_per_environment(tmp_path: Path) -> None:
@@ -104,3 +106,30 @@ def test_a_yaml_syntax_error_in_a_rendered_file_is_one_line(
     assert info.value.code == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and ":5:1: YAML syntax error: " in err and "broken.yaml" in err
+
+
+def test_the_command_draws_the_world_and_robot_of_its_config_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 18: an edit of ``CONF/world/default.yaml`` or of the robot's start reaches the
+    figure (it ran on the dataclass defaults), and a bad value there is refused in one line."""
+    conf = tmp_path / "conf"
+    shutil.copytree(CONF_DIR, conf)
+    world, robot = conf / "world" / "default.yaml", conf / "robot" / "default.yaml"
+    world.write_text(
+        world.read_text().replace("contact_distance: 0.05 ", "contact_distance: 0.08 ")
+    )
+    robot.write_text(robot.read_text().replace("start: [0.4, 0.0] ", "start: [0.1, 0.2] "))
+    drawn = []
+    with patch.object(render, "render_environment", side_effect=lambda *a: drawn.append(a)):
+        main(["--conf", str(conf), "--env", "env1", "--human", "indep", "--out", str(tmp_path)])
+    ((_, _, _, params, world_params),) = drawn
+    assert world_params == WorldParams(contact_distance=0.08)
+    assert params.robot_position == (0.1, 0.2)
+    world.write_text(world.read_text().replace("noise_sigma: 0.05 ", "noise_sigma: -1 "))
+    with pytest.raises(SystemExit) as info:
+        main(["--conf", str(conf), "--env", "env1", "--out", str(tmp_path)])
+    assert info.value.code == 2
+    assert capsys.readouterr().err.strip() == (
+        f"error: {world}: world.noise_sigma: must be >= 0 (got -1.0)"
+    )
