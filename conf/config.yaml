@@ -1,6 +1,8 @@
 # One trial of the study (S7), composed from one file per sweep axis and per parameter block (S9).
 #   python -m pipeline.run env=env2 human=to_robot planner=ca trial=3 results_dir=/tmp/r
 # A sweep is an experiment file: python -m pipeline.run -m experiment=smoke
+# Every number of the default options is also the default of its parameter dataclass (for code
+# without Hydra); tests/pipeline/test_defaults.py fails if the two differ.
 defaults:
   - env: env1
   - human: indep

@@ -6,7 +6,18 @@ of the wrong type fails here, before any compute starts, with a :class:`ConfigEr
 config file, the key path and the value. Every number is range-checked as it is read
 (:data:`SETTING_RANGES`); values checked by a dataclass's own ``__post_init__`` (for example a
 negative ``Omega_max``) are reported the same way; so are names that would not be safe folder
-names, and positions that contradict the environment (:func:`build_settings`).
+names, and positions that contradict the environment (:func:`build_settings`). The reader is
+:func:`envs2d.validation.read_dataclass`, the one the envs2d files are read with.
+
+Every default once. A trial runs on the YAML in ``conf/``: every number of the paper is written
+there, and the resolved config is what a record holds and hashes. The parameter dataclasses keep
+the same numbers as their defaults, because code that builds settings without Hydra needs them:
+``envs2d`` used alone (it may not import the pipeline), the planner built in a test or a
+benchmark. So each number is written once in the YAML and once in the code, where a block repeats
+another's (:class:`SafetyConfig`'s masses and collision distance, :class:`LoopParams`'s dataset,
+:class:`GPParams`'s buffer) it refers to the other's default, and tests/pipeline/test_defaults.py
+builds the settings of the default config and fails, naming the field, if any block differs from
+its dataclass's defaults. The render command reads the same YAML files (:mod:`envs2d.files`).
 """
 
 from __future__ import annotations
@@ -41,7 +52,7 @@ from envs2d.world import WorldParams
 from pipeline.method.codegen import CodegenOptions
 from pipeline.method.ellipsoids import ReachabilityParams
 from pipeline.method.planner import SAFETY_KINDS, PlannerSpec, RobotParams, SolverOptions
-from pipeline.method.safety import SafetyParams
+from pipeline.method.safety import RESTITUTION, THETA1, THETA2, SafetyParams
 from pipeline.settings.fidelity import FidelityParams
 from records import TrialKey, name_problem
 
@@ -64,6 +75,19 @@ GROUPS = (
 OPTIONAL_GROUPS = ("codegen",)
 
 PLANNER_KINDS = SAFETY_KINDS
+
+#: The top-level defaults of conf/config.yaml, for a config that leaves a key out (held to the
+#: YAML by tests/pipeline/test_defaults.py).
+DEFAULT_EXPERIMENT = "single"
+DEFAULT_N_TRIALS = 30
+#: conf/config.yaml's ``results_dir: results/${experiment_name}``.
+DEFAULT_RESULTS_DIR = "results/{experiment_name}"
+
+
+def default_results_dir(experiment: object) -> str:
+    """The results folder of an experiment when the config names none (``results/single``)."""
+    return DEFAULT_RESULTS_DIR.format(experiment_name=experiment)
+
 
 #: Said of a file source when a command-line override may also have set the value.
 OVERRIDE_HINT = " (or a command-line override)"
@@ -158,7 +182,7 @@ class GPParams:
     """S3: starting noise variance."""
     noise_jitter: float = 1e-5
     """S3: the noise variance is fixed at its optimum plus this."""
-    max_points: int = 100
+    max_points: int = PlannerSpec.gp_max_points
     """S3: capacity of the padded parameter buffers (45 initial pairs + at most 50 steps)."""
     buffer_sizes: tuple[int, ...] = (48, 56, 64, 80)
     """Smaller padded buffers used while the dataset is small (the padding contributes exactly
@@ -186,9 +210,9 @@ class LoopParams:
 
     max_steps: int = 50
     """S7: at most 50 steps; a trial that never reaches the goal counts #Itr = 50."""
-    dataset_starts: tuple[tuple[float, float], ...] = ((0.3, 0.0), (0.25, 0.0), (0.35, 0.0))
+    dataset_starts: tuple[tuple[float, float], ...] = DatasetParams.starts
     """S2.5: start positions of the three non-interactive rollouts."""
-    dataset_steps: int = 15
+    dataset_steps: int = DatasetParams.steps_per_rollout
     """S2.5: steps per rollout (3 x 15 = 45 pairs)."""
     store_trajectory: bool = True
     """Write the sub-step trajectory (``trajectory.npz``) beside the record (S8 audit)."""
@@ -196,20 +220,26 @@ class LoopParams:
 
 @dataclass(frozen=True)
 class SafetyConfig:
-    """Impact model and collision rule (S5, S8)."""
+    """Impact model and collision rule (S5, S8).
 
-    restitution: float = 1.0
+    The defaults are those of the blocks the config file takes them from (conf/safety: the
+    world's human mass and contact distance, the robot's mass) and of the method's impact model
+    (:mod:`pipeline.method.safety`), so that none is written twice.
+    """
+
+    restitution: float = RESTITUTION
     """S5: coefficient of restitution e."""
-    human_mass: float = 0.5
-    """S5: mH."""
-    robot_mass: float = 1.0
-    """S5: mR."""
-    theta1: float = 0.01
+    human_mass: float = WorldParams.human_mass
+    """S5: mH (``${world.human_mass}``)."""
+    robot_mass: float = RobotParams.mass
+    """S5: mR (``${robot.mass}``)."""
+    theta1: float = THETA1
     """S5: surrogate slope for C_CA < 0."""
-    theta2: float = 1000.0
+    theta2: float = THETA2
     """S5: surrogate slope for C_CA >= 0."""
-    collision_distance: float = 0.05
-    """S8: a sub-step is a collision when ||pR - pH|| is below this."""
+    collision_distance: float = WorldParams.contact_distance
+    """S8: a sub-step is a collision when ||pR - pH|| is below this
+    (``${world.contact_distance}``)."""
 
 
 @dataclass(frozen=True)
@@ -458,7 +488,7 @@ def build_settings(
     _check_gp_capacity(blocks, src)
     spec = _planner_spec(blocks)
     dataset = _dataset_params(blocks)
-    experiment = config.get("experiment_name", "single")
+    experiment = config.get("experiment_name", DEFAULT_EXPERIMENT)
     results_dir = _results_dir(config, blocks, experiment, src, top)
     names = (blocks.environment.name, blocks.behaviour.name, blocks.planner.name)
     return TrialSettings(
@@ -550,7 +580,7 @@ def _check_blocks(blocks: _Blocks, src: Mapping[str, str]) -> None:
 
 def _read_trial_and_seed(config: Mapping[str, Any], top: str) -> tuple[int, int]:
     """The top-level ``trial`` (in ``0 .. n_trials - 1``) and ``seed`` (S1.5)."""
-    n_trials = config.get("n_trials", 30)
+    n_trials = config.get("n_trials", DEFAULT_N_TRIALS)
     trial = config.get("trial")
     if isinstance(n_trials, bool) or not isinstance(n_trials, int) or n_trials < 1:
         raise SettingsError(top, "n_trials", n_trials, "expected a positive integer")
@@ -646,7 +676,7 @@ def _results_dir(
         problem = name_problem(name)
         if problem is not None:  # names become folders under results_dir (records.layout)
             raise SettingsError(source, name_key, name, problem)
-    results_dir = config.get("results_dir", "results")
+    results_dir = config.get("results_dir", default_results_dir(experiment))
     if not isinstance(results_dir, str) or not results_dir.strip():
         raise SettingsError(top, "results_dir", results_dir, "expected a folder name")
     if Path(results_dir).exists() and not Path(results_dir).is_dir():
