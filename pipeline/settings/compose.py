@@ -7,6 +7,7 @@ runs outside ``python -m pipeline.run`` (the benchmarks, the NLP cache, tests).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, cast
 
@@ -20,9 +21,21 @@ CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 PLANNERS = ("ca", "casi_06", "casi_03")
 
 
+def compose_config(overrides: Sequence[str] = (), conf_dir: Path = CONF_DIR) -> dict[str, Any]:
+    """The resolved config of one trial as plain data (no ``hydra`` node).
+
+    Parameters
+    ----------
+    overrides : sequence of str
+        Command-line style overrides (``planner=ca``, ``world.noise_sigma=0``).
+    conf_dir : Path
+        The config folder holding ``config.yaml`` (the project's ``conf/`` by default).
+    """
+    with initialize_config_dir(config_dir=str(conf_dir), version_base="1.3"):
+        cfg = compose(config_name="config", overrides=list(overrides))
+    return cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
+
+
 def compose_settings(overrides: list[str]) -> TrialSettings:
     """Settings of one trial from the project's configs and ``overrides``."""
-    with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=overrides)
-    plain = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
-    return build_settings(plain)
+    return build_settings(compose_config(overrides))

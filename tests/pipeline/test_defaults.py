@@ -14,10 +14,7 @@ from __future__ import annotations
 import dataclasses
 import shutil
 from pathlib import Path
-from typing import Any, cast
-
-from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
+from typing import Any
 
 import analysis.safety
 from envs2d.dataset import DatasetParams
@@ -27,6 +24,7 @@ from envs2d.world import WorldParams
 from pipeline.method.codegen import CodegenOptions
 from pipeline.method.planner import PlannerSpec, RobotParams
 from pipeline.method.safety import SafetyParams
+from pipeline.settings.compose import compose_config
 from pipeline.settings.config import (
     DEFAULT_EXPERIMENT,
     DEFAULT_N_TRIALS,
@@ -129,13 +127,6 @@ def test_a_yaml_default_that_differs_from_the_codes_fails() -> None:
     assert drift(compose_plain(["solver.ipopt.max_iter=2000.0"]))
 
 
-def compose_from(conf: Path, overrides: list[str] | None = None) -> dict[str, Any]:
-    """The resolved config composed from the config folder ``conf``."""
-    with initialize_config_dir(config_dir=str(conf), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=overrides or [])
-    return cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
-
-
 def test_an_edited_yaml_file_fails(tmp_path: Path) -> None:
     """An edit of a file in a copy of conf/ (not an override) is caught the same way."""
     conf = tmp_path / "conf"
@@ -144,7 +135,8 @@ def test_an_edited_yaml_file_fails(tmp_path: Path) -> None:
     text = world.read_text()
     assert "noise_sigma: 0.05 " in text
     world.write_text(text.replace("noise_sigma: 0.05 ", "noise_sigma: 0.04 "))
-    assert drift(compose_from(conf)) == ["world.noise_sigma: the config's 0.04, the code's 0.05"]
+    found = drift(compose_config(conf_dir=conf))
+    assert found == ["world.noise_sigma: the config's 0.04, the code's 0.05"]
     assert load_world_file(world).noise_sigma == 0.04  # what the render command then draws
 
 
