@@ -12,7 +12,7 @@ reference    the reference trajectory of one step (S2.2)
 human_qp     the human's QP, solved exactly (S2.3)
 world        the pymunk world and ``World.step`` (S2.4)
 dataset      the initial dataset (S2.5)
-files        YAML reading for the render command and the tests
+files        YAML reading (environments, behaviours, the world) for the render command and tests
 render       ``python -m envs2d.render``: environment figures
-validation   the config checks shared by the loaders
+validation   the one config validator: ``Checker`` and ``read_dataclass``, shared with the pipeline
 """
