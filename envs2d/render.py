@@ -9,7 +9,9 @@ Usage::
 ``--env`` and ``--human`` take a config name (``env1``, as in ``env=env1`` elsewhere: the file
 ``CONF/env/env1.yaml``) or a path to a YAML file. One PNG per environment, one panel per
 behaviour: the box, the obstacle, the policy's move in every cell, the goal, the parked robot
-(S2.5) and a few noisy human rollouts, each ending in a marked point.
+(S2.5) and a few noisy human rollouts, each ending in a marked point. The world's numbers and the
+parked robot are read from ``CONF/world/default.yaml`` and ``CONF/robot/default.yaml``, the files
+a trial's settings read.
 """
 
 from __future__ import annotations
@@ -30,8 +32,16 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Rectangle
 
 from envs2d.behaviour import HumanBehaviour
+from envs2d.dataset import DatasetParams
 from envs2d.environment import Environment
-from envs2d.files import CONF_DIR, YamlSyntaxError, load_behaviour_file, load_environment_file
+from envs2d.files import (
+    CONF_DIR,
+    YamlSyntaxError,
+    load_behaviour_file,
+    load_environment_file,
+    load_robot_start,
+    load_world_file,
+)
 from envs2d.grid import FloatArray, Grid
 from envs2d.mdp import ACTIONS, Policy, solve_policy
 from envs2d.validation import ConfigError
@@ -55,8 +65,8 @@ class RenderParams:
     """Environment steps per rollout."""
     seed: int = 0
     """Entropy of the rollouts' ``SeedSequence``."""
-    robot_position: tuple[float, float] = (0.4, 0.0)
-    """The parked robot (S2.5)."""
+    robot_position: tuple[float, float] = DatasetParams.robot_position
+    """The parked robot (S2.5); the command reads it from ``CONF/robot/default.yaml``."""
     panel_size: float = 4.0
     """Width and height of one panel in inches."""
     dpi: int = 120
@@ -293,11 +303,16 @@ def main(argv: Sequence[str] | None = None) -> None:
             key=lambda b: PAPER_ORDER.index(b.name) if b.name in PAPER_ORDER else len(PAPER_ORDER),
         )
         environments = [load_environment_file(env_file) for env_file in env_files]
+        # The world and the parked robot of the trials: the same files the experiment reads.
+        world_params = load_world_file(args.conf / "world" / "default.yaml")
+        robot = load_robot_start(args.conf / "robot" / "default.yaml")
     except (ConfigError, YamlSyntaxError) as error:  # one line, not a traceback
         parser.exit(2, f"error: {error}\n")
-    params = RenderParams(n_rollouts=args.rollouts, n_steps=args.steps, seed=args.seed)
+    params = RenderParams(
+        n_rollouts=args.rollouts, n_steps=args.steps, seed=args.seed, robot_position=robot
+    )
     for environment in environments:
-        written = render_environment(environment, behaviours, args.out, params)
+        written = render_environment(environment, behaviours, args.out, params, world_params)
         print(written)
 
 

@@ -6,7 +6,18 @@ of the wrong type fails here, before any compute starts, with a :class:`ConfigEr
 config file, the key path and the value. Every number is range-checked as it is read
 (:data:`SETTING_RANGES`); values checked by a dataclass's own ``__post_init__`` (for example a
 negative ``Omega_max``) are reported the same way; so are names that would not be safe folder
-names, and positions that contradict the environment (:func:`build_settings`).
+names, and positions that contradict the environment (:func:`build_settings`). The reader is
+:func:`envs2d.validation.read_dataclass`, the one the envs2d files are read with.
+
+Every default once. A trial runs on the YAML in ``conf/``: every number of the paper is written
+there, and the resolved config is what a record holds and hashes. The parameter dataclasses keep
+the same numbers as their defaults, because code that builds settings without Hydra needs them:
+``envs2d`` used alone (it may not import the pipeline), the planner built in a test or a
+benchmark. So each number is written once in the YAML and once in the code, where a block repeats
+another's (:class:`SafetyConfig`'s masses and collision distance, :class:`LoopParams`'s dataset,
+:class:`GPParams`'s buffer) it refers to the other's default, and tests/pipeline/test_defaults.py
+builds the settings of the default config and fails, naming the field, if any block differs from
+its dataclass's defaults. The render command reads the same YAML files (:mod:`envs2d.files`).
 """
 
 from __future__ import annotations
@@ -15,23 +26,33 @@ import dataclasses
 import itertools
 import math
 import re
-import types
 import typing
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from envs2d import validation
 from envs2d.behaviour import HumanBehaviour, load_behaviour
 from envs2d.dataset import DatasetParams
 from envs2d.environment import Environment, load_environment
+from envs2d.files import WORLD_RANGES
 from envs2d.grid import Grid
-from envs2d.validation import Checker, ConfigError, unknown_key_reason
+from envs2d.validation import (
+    ANY_FINITE,
+    AT_LEAST_ONE,
+    NON_NEGATIVE,
+    POSITIVE,
+    UNIT_INTERVAL,
+    ConfigError,
+    Range,
+    range_checker,
+)
 from envs2d.world import WorldParams
 from pipeline.method.codegen import CodegenOptions
 from pipeline.method.ellipsoids import ReachabilityParams
 from pipeline.method.planner import SAFETY_KINDS, PlannerSpec, RobotParams, SolverOptions
-from pipeline.method.safety import SafetyParams
+from pipeline.method.safety import RESTITUTION, THETA1, THETA2, SafetyParams
 from pipeline.settings.fidelity import FidelityParams
 from records import TrialKey, name_problem
 
@@ -55,6 +76,19 @@ OPTIONAL_GROUPS = ("codegen",)
 
 PLANNER_KINDS = SAFETY_KINDS
 
+#: The top-level defaults of conf/config.yaml, for a config that leaves a key out (held to the
+#: YAML by tests/pipeline/test_defaults.py).
+DEFAULT_EXPERIMENT = "single"
+DEFAULT_N_TRIALS = 30
+#: conf/config.yaml's ``results_dir: results/${experiment_name}``.
+DEFAULT_RESULTS_DIR = "results/{experiment_name}"
+
+
+def default_results_dir(experiment: object) -> str:
+    """The results folder of an experiment when the config names none (``results/single``)."""
+    return DEFAULT_RESULTS_DIR.format(experiment_name=experiment)
+
+
 #: Said of a file source when a command-line override may also have set the value.
 OVERRIDE_HINT = " (or a command-line override)"
 #: The source of the top-level keys (``trial``, ``seed``, ``n_trials``).
@@ -67,69 +101,16 @@ class SettingsError(ConfigError):
     """A composed config is invalid; the message names the file, the key and the value."""
 
 
-@dataclass(frozen=True)
-class Range:
-    """The values a numeric setting may take: ``low <= value <= high`` (or ``<`` if open)."""
-
-    low: float = -math.inf
-    high: float = math.inf
-    open_low: bool = False
-    open_high: bool = False
-
-    def admits(self, value: float) -> bool:
-        """Whether ``value`` lies in the range."""
-        above = value > self.low if self.open_low else value >= self.low
-        below = value < self.high if self.open_high else value <= self.high
-        return above and below
-
-    def __str__(self) -> str:
-        if math.isinf(self.low) and math.isinf(self.high):
-            return "any finite number"
-        if math.isinf(self.high):
-            return f"{'>' if self.open_low else '>='} {self.low:g}"
-        left, right = "(" if self.open_low else "[", ")" if self.open_high else "]"
-        return f"in {left}{self.low:g}, {self.high:g}{right}"
-
-
 #: Largest planning horizon ``robot.horizon`` (T = 4 in the paper, S4). The NLP grows faster
 #: than linearly in T: at T = 20 one step's solve took 2.5 s on this machine, and T = 200 did
 #: not finish a 2-step trial in 200 s, so a larger value is a typo, not an experiment.
 MAX_HORIZON = 20
 
-POSITIVE = Range(0.0, open_low=True)
-NON_NEGATIVE = Range(0.0)
-AT_LEAST_ONE = Range(1.0)
-AT_LEAST_TWO = Range(2.0)
-UNIT_INTERVAL = Range(0.0, 1.0)
-ANY_FINITE = Range()
-
 #: The range of every numeric setting, by its dotted key (list items share their list's
 #: range). Positions and box bounds are finite numbers whose relations are checked in
 #: :func:`build_settings`; rewards of the MDP (S2.1) may have any sign.
 SETTING_RANGES: dict[str, Range] = {
-    "world.grid.n_cells": AT_LEAST_TWO,
-    "world.grid.first_centre": ANY_FINITE,
-    "world.grid.last_centre": ANY_FINITE,
-    "world.mdp.step_reward": ANY_FINITE,
-    "world.mdp.goal_bonus": ANY_FINITE,
-    "world.mdp.obstacle_penalty": ANY_FINITE,
-    "world.mdp.tolerance": POSITIVE,
-    "world.mdp.max_sweeps": AT_LEAST_ONE,
-    "world.reference.seconds_per_cell": POSITIVE,
-    "world.reference.min_cells": AT_LEAST_ONE,
-    "world.qp.step": POSITIVE,
-    "world.qp.min_horizon": AT_LEAST_ONE,
-    "world.qp.applied_duration": POSITIVE,
-    "world.human_mass": POSITIVE,
-    "world.human_radius": POSITIVE,
-    "world.contact_distance": POSITIVE,
-    "world.noise_sigma": NON_NEGATIVE,
-    "world.substep": POSITIVE,
-    "world.substeps_per_step": AT_LEAST_ONE,
-    "world.wall_thickness": POSITIVE,
-    "world.collision_slop": NON_NEGATIVE,
-    "world.solver_iterations": AT_LEAST_ONE,
-    "world.max_projection_passes": NON_NEGATIVE,
+    **WORLD_RANGES,
     "planner.omega_max": POSITIVE,
     "planner.omega_max_judged": POSITIVE,
     "robot.start": ANY_FINITE,
@@ -185,11 +166,8 @@ SETTING_RANGES: dict[str, Range] = {
 }
 
 
-def check_range(value: float, source: str, key: str) -> None:
-    """Raise :class:`SettingsError` if ``value`` lies outside the range of ``key``."""
-    allowed = SETTING_RANGES.get(re.sub(r"\[\d+\]", "", key))
-    if allowed is not None and not allowed.admits(value):
-        raise SettingsError(source, key, value, f"must be {allowed}")
+#: The range check of every number read into the settings (raises :class:`SettingsError`).
+check_range = range_checker(SETTING_RANGES, SettingsError)
 
 
 @dataclass(frozen=True)
@@ -204,7 +182,7 @@ class GPParams:
     """S3: starting noise variance."""
     noise_jitter: float = 1e-5
     """S3: the noise variance is fixed at its optimum plus this."""
-    max_points: int = 100
+    max_points: int = PlannerSpec.gp_max_points
     """S3: capacity of the padded parameter buffers (45 initial pairs + at most 50 steps)."""
     buffer_sizes: tuple[int, ...] = (48, 56, 64, 80)
     """Smaller padded buffers used while the dataset is small (the padding contributes exactly
@@ -232,9 +210,9 @@ class LoopParams:
 
     max_steps: int = 50
     """S7: at most 50 steps; a trial that never reaches the goal counts #Itr = 50."""
-    dataset_starts: tuple[tuple[float, float], ...] = ((0.3, 0.0), (0.25, 0.0), (0.35, 0.0))
+    dataset_starts: tuple[tuple[float, float], ...] = DatasetParams.starts
     """S2.5: start positions of the three non-interactive rollouts."""
-    dataset_steps: int = 15
+    dataset_steps: int = DatasetParams.steps_per_rollout
     """S2.5: steps per rollout (3 x 15 = 45 pairs)."""
     store_trajectory: bool = True
     """Write the sub-step trajectory (``trajectory.npz``) beside the record (S8 audit)."""
@@ -242,20 +220,26 @@ class LoopParams:
 
 @dataclass(frozen=True)
 class SafetyConfig:
-    """Impact model and collision rule (S5, S8)."""
+    """Impact model and collision rule (S5, S8).
 
-    restitution: float = 1.0
+    The defaults are those of the blocks the config file takes them from (conf/safety: the
+    world's human mass and contact distance, the robot's mass) and of the method's impact model
+    (:mod:`pipeline.method.safety`), so that none is written twice.
+    """
+
+    restitution: float = RESTITUTION
     """S5: coefficient of restitution e."""
-    human_mass: float = 0.5
-    """S5: mH."""
-    robot_mass: float = 1.0
-    """S5: mR."""
-    theta1: float = 0.01
+    human_mass: float = WorldParams.human_mass
+    """S5: mH (``${world.human_mass}``)."""
+    robot_mass: float = RobotParams.mass
+    """S5: mR (``${robot.mass}``)."""
+    theta1: float = THETA1
     """S5: surrogate slope for C_CA < 0."""
-    theta2: float = 1000.0
+    theta2: float = THETA2
     """S5: surrogate slope for C_CA >= 0."""
-    collision_distance: float = 0.05
-    """S8: a sub-step is a collision when ||pR - pH|| is below this."""
+    collision_distance: float = WorldParams.contact_distance
+    """S8: a sub-step is a collision when ||pR - pH|| is below this
+    (``${world.contact_distance}``)."""
 
 
 @dataclass(frozen=True)
@@ -328,113 +312,14 @@ class TrialSettings:
 # ---------------------------------------------------------------------------- generic reader
 
 
-def _convert(value: Any, annotation: Any, source: str, key: str) -> Any:
-    """Check and convert one config value against a dataclass field annotation."""
-
-    def fail(reason: str) -> SettingsError:
-        return SettingsError(source, key, value, reason)
-
-    origin = typing.get_origin(annotation)
-    args = typing.get_args(annotation)
-    if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        (inner,) = [a for a in args if a is not type(None)]
-        return _convert(value, inner, source, key)
-    if dataclasses.is_dataclass(annotation):
-        return read_dataclass(annotation, value, source, key)  # type: ignore[arg-type]
-    # Numbers are read by the same checks as the envs2d loaders (finite, never a bool).
-    if annotation is float:
-        number = Checker(source, SettingsError).real(value, key)
-        check_range(number, source, key)
-        return number
-    if annotation is int:
-        integer = Checker(source, SettingsError).integer(value, key)
-        check_range(integer, source, key)
-        return integer
-    if annotation is bool:
-        if not isinstance(value, bool):
-            raise fail("expected true or false")
-        return value
-    if annotation is str:
-        if not isinstance(value, str):
-            raise fail("expected a string")
-        return value
-    if origin is tuple:
-        if not isinstance(value, list | tuple):
-            raise fail("expected a list")
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(v, args[0], source, f"{key}[{i}]") for i, v in enumerate(value))
-        if len(value) != len(args):
-            raise fail(f"expected a list of {len(args)} items")
-        return tuple(
-            _convert(v, a, source, f"{key}[{i}]")
-            for i, (v, a) in enumerate(zip(value, args, strict=True))
-        )
-    if origin is dict:
-        if not isinstance(value, Mapping):
-            raise fail("expected a mapping")
-        for name, item in value.items():  # numbers of a free-form block (IPOPT options)
-            if isinstance(item, int | float) and not isinstance(item, bool):
-                Checker(source, SettingsError).real(item, f"{key}.{name}")
-                check_range(item, source, f"{key}.{name}")
-        return dict(value)
-    raise TypeError(f"unsupported field annotation {annotation!r} at {key}")
-
-
 def read_dataclass(cls: type[Any], mapping: Any, source: str, key: str) -> Any:
-    """Build the frozen dataclass ``cls`` from a config mapping, field by field.
+    """Build the frozen dataclass ``cls`` from a config block, every number range-checked.
 
-    Parameters
-    ----------
-    cls : type
-        A dataclass type; its fields are the allowed keys, its defaults the values of keys left
-        out.
-    mapping : Mapping
-        The config block.
-    source : str
-        The config file the block comes from, repeated in every error.
-    key : str
-        Key path of the block (e.g. ``world``), prefixed to every error's key.
-
-    Raises
-    ------
-    SettingsError
-        Unknown key, missing required key, wrong type, or a value the dataclass rejects.
+    :func:`envs2d.validation.read_dataclass` with :class:`SettingsError` and
+    :data:`SETTING_RANGES`; ``source`` is the file named in every error, ``key`` the block's key
+    path (``world``).
     """
-    if not isinstance(mapping, Mapping):
-        raise SettingsError(source, key, mapping, "expected a mapping")
-    hints = typing.get_type_hints(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
-    for name in mapping:
-        if name not in fields:
-            raise SettingsError(
-                source,
-                f"{key}.{name}",
-                mapping[name],
-                unknown_key_reason(name, fields),
-            )
-    kwargs: dict[str, Any] = {}
-    for name, f in fields.items():
-        if name in mapping:
-            kwargs[name] = _convert(mapping[name], hints[name], source, f"{key}.{name}")
-        elif f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
-            raise SettingsError(source, f"{key}.{name}", None, "missing required key")
-    try:
-        return cls(**kwargs)
-    except (ValueError, TypeError) as error:
-        # Dataclass checks start their message with the field they reject ("omega_max must
-        # be > 0"); name that key and its value rather than the whole block.
-        message = str(error)
-        field_name = message.split(" ", 1)[0]
-        if field_name in mapping:
-            # "omega_max must be > 0, got -1.0" -> "must be > 0": the key and the value are
-            # named by the error itself.
-            reason = re.sub(r",? got .*$", "", message[len(field_name) :].strip())
-            raise SettingsError(
-                source, f"{key}.{field_name}", mapping[field_name], reason or message
-            ) from error
-        raise SettingsError(source, key, dict(mapping), message) from error
+    return validation.read_dataclass(cls, mapping, source, key, SettingsError, check_range)
 
 
 # ---------------------------------------------------------------------------- the trial
@@ -541,10 +426,39 @@ def blame(error: ConfigError, overrides: Sequence[str]) -> ConfigError:
     return type(error)(source, shown, error.value, error.reason)
 
 
+@dataclass(frozen=True)
+class _Blocks:
+    """The typed blocks of one config, the fidelity switches routed (:func:`_read_blocks`)."""
+
+    world: WorldParams
+    grid: Grid
+    environment: Environment
+    behaviour: HumanBehaviour
+    planner: PlannerConfig
+    robot: RobotParams
+    reachability: ReachabilityParams
+    safety: SafetyConfig
+    gp: GPParams
+    loop: LoopParams
+    solver: SolverOptions
+    fidelity: FidelityParams
+    codegen: CodegenOptions
+
+    @property
+    def rollout_steps(self) -> int:
+        """Steps of each initial rollout: ``loop.dataset_steps`` (S2.5), or the original's cap
+        ``fidelity.dataset_max_steps`` under ``dataset_rule: original`` (ORIGINAL 2.6)."""
+        if self.fidelity.is_original("dataset_rule"):
+            return self.fidelity.dataset_max_steps
+        return self.loop.dataset_steps
+
+
 def build_settings(
     config: Mapping[str, Any], sources: Mapping[str, str] | None = None
 ) -> TrialSettings:
     """Validate a resolved config and build the settings of its trial.
+
+    The first problem found is reported: groups, blocks, blocks together, top keys, names.
 
     Parameters
     ----------
@@ -568,12 +482,43 @@ def build_settings(
     for group in GROUPS:
         if group not in config:
             raise SettingsError(top, group, None, "missing config group")
+    blocks = _read_blocks(config, src, top)
+    _check_blocks(blocks, src)
+    trial, seed = _read_trial_and_seed(config, top)
+    _check_gp_capacity(blocks, src)
+    spec = _planner_spec(blocks)
+    dataset = _dataset_params(blocks)
+    experiment = config.get("experiment_name", DEFAULT_EXPERIMENT)
+    results_dir = _results_dir(config, blocks, experiment, src, top)
+    names = (blocks.environment.name, blocks.behaviour.name, blocks.planner.name)
+    return TrialSettings(
+        key=TrialKey(*names, trial=trial),
+        experiment=str(experiment),
+        base_seed=seed,
+        environment=blocks.environment,
+        behaviour=blocks.behaviour,
+        world=blocks.world,
+        dataset=dataset,
+        planner=spec,
+        planner_config=blocks.planner,
+        gp=blocks.gp,
+        loop=blocks.loop,
+        safety=blocks.safety,
+        results_dir=results_dir,
+        config=dict(config),
+        fidelity=blocks.fidelity,
+        codegen=blocks.codegen,
+    )
 
+
+def _read_blocks(config: Mapping[str, Any], src: Mapping[str, str], top: str) -> _Blocks:
+    """Read every block into its dataclass and route the fidelity switches into the world,
+    the reachability and the solver (:func:`_apply_fidelity`)."""
     world = read_dataclass(WorldParams, config["world"], src["world"], "world")
     grid = Grid(world.grid)
     environment = load_environment(config["env"], src["env"], grid)
     behaviour = load_behaviour(config["human"], src["human"])
-    planner_config = read_dataclass(PlannerConfig, config["planner"], src["planner"], "planner")
+    planner = read_dataclass(PlannerConfig, config["planner"], src["planner"], "planner")
     robot = read_dataclass(RobotParams, config["robot"], src["robot"], "robot")
     reachability = read_dataclass(
         ReachabilityParams, config["reachability"], src["reachability"], "reachability"
@@ -593,27 +538,49 @@ def build_settings(
     codegen = read_dataclass(
         CodegenOptions, config.get("codegen", {}), src.get("codegen", top), "codegen"
     )
+    return _Blocks(
+        world=world,
+        grid=grid,
+        environment=environment,
+        behaviour=behaviour,
+        planner=planner,
+        robot=robot,
+        reachability=reachability,
+        safety=safety,
+        gp=gp,
+        loop=loop,
+        solver=solver,
+        fidelity=fidelity,
+        codegen=codegen,
+    )
 
-    if (
-        planner_config.safety == "casi"
-        and planner_config.omega_max != planner_config.omega_max_judged
-    ):
+
+def _check_blocks(blocks: _Blocks, src: Mapping[str, str]) -> None:
+    """Blocks that contradict each other: a CASI planner judged at another Omega_max (S8), a
+    robot step other than the world's, positions outside their boxes (:func:`_check_positions`).
+    """
+    planner = blocks.planner
+    if planner.safety == "casi" and planner.omega_max != planner.omega_max_judged:
         raise SettingsError(
             src["planner"],
             "planner.omega_max_judged",
-            planner_config.omega_max_judged,
-            f"a CASI planner is judged at its own Omega_max (S8): {planner_config.omega_max}",
+            planner.omega_max_judged,
+            f"a CASI planner is judged at its own Omega_max (S8): {planner.omega_max}",
         )
-    if not math.isclose(world.step_duration, robot.dt):
+    if not math.isclose(blocks.world.step_duration, blocks.robot.dt):
         raise SettingsError(
             src["robot"],
             "robot.dt",
-            robot.dt,
+            blocks.robot.dt,
             f"must equal the world's step (world.substeps_per_step x world.substep = "
-            f"{world.step_duration} s), or the robot would not move as the planner predicts",
+            f"{blocks.world.step_duration} s), or the robot would not move as the planner predicts",
         )
-    _check_positions(environment, grid, loop, robot, src)
-    n_trials = config.get("n_trials", 30)
+    _check_positions(blocks.environment, blocks.grid, blocks.loop, blocks.robot, src)
+
+
+def _read_trial_and_seed(config: Mapping[str, Any], top: str) -> tuple[int, int]:
+    """The top-level ``trial`` (in ``0 .. n_trials - 1``) and ``seed`` (S1.5)."""
+    n_trials = config.get("n_trials", DEFAULT_N_TRIALS)
     trial = config.get("trial")
     if isinstance(n_trials, bool) or not isinstance(n_trials, int) or n_trials < 1:
         raise SettingsError(top, "n_trials", n_trials, "expected a positive integer")
@@ -628,98 +595,95 @@ def build_settings(
     seed = config.get("seed")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise SettingsError(top, "seed", seed, "expected a non-negative integer")
-    rollout_steps = (
-        fidelity.dataset_max_steps if fidelity.is_original("dataset_rule") else loop.dataset_steps
-    )
-    if gp.max_points < len(loop.dataset_starts) * rollout_steps + loop.max_steps:
+    return trial, seed
+
+
+def _check_gp_capacity(blocks: _Blocks, src: Mapping[str, str]) -> None:
+    """The GP's buffers must hold the initial dataset plus one pair per step (S3, S2.5)."""
+    gp, loop = blocks.gp, blocks.loop
+    if gp.max_points < len(loop.dataset_starts) * blocks.rollout_steps + loop.max_steps:
         raise SettingsError(
             src["gp"],
             "gp.max_points",
             gp.max_points,
             "must hold the initial dataset plus one pair per step "
-            f"({len(loop.dataset_starts)} x {rollout_steps} + {loop.max_steps})",
+            f"({len(loop.dataset_starts)} x {blocks.rollout_steps} + {loop.max_steps})",
         )
 
-    spec = PlannerSpec(
-        safety=typing.cast(Any, planner_config.safety),
-        safety_params=SafetyParams(
-            omega_max=(
-                planner_config.omega_max
-                if planner_config.omega_max is not None
-                else planner_config.omega_max_judged
-            ),
-            restitution=safety.restitution,
-            robot_mass=safety.robot_mass,
-            human_mass=safety.human_mass,
-            theta1=safety.theta1,
-            theta2=safety.theta2,
-            **(
-                {
-                    "ca_shape_jitter": fidelity.original_ca_shape_jitter,
-                    "ca_margin": fidelity.original_ca_margin,
-                }
-                if fidelity.is_original("ca_constraint")
-                else {}
-            ),
+
+def _planner_spec(blocks: _Blocks) -> PlannerSpec:
+    """What the planner solves (S1.4, S4-S6): its safety definition and every parameter."""
+    planner, safety, fidelity = blocks.planner, blocks.safety, blocks.fidelity
+    original_ca = (
+        {
+            "ca_shape_jitter": fidelity.original_ca_shape_jitter,
+            "ca_margin": fidelity.original_ca_margin,
+        }
+        if fidelity.is_original("ca_constraint")
+        else {}
+    )
+    safety_params = SafetyParams(
+        omega_max=(
+            planner.omega_max if planner.omega_max is not None else planner.omega_max_judged
         ),
-        robot=robot,
-        reachability=reachability,
-        solver=solver,
-        gp_max_points=gp.max_points,
+        restitution=safety.restitution,
+        robot_mass=safety.robot_mass,
+        human_mass=safety.human_mass,
+        theta1=safety.theta1,
+        theta2=safety.theta2,
+        **original_ca,
+    )
+    return PlannerSpec(
+        safety=typing.cast(Any, planner.safety),
+        safety_params=safety_params,
+        robot=blocks.robot,
+        reachability=blocks.reachability,
+        solver=blocks.solver,
+        gp_max_points=blocks.gp.max_points,
         surrogate_form=fidelity.surrogate,
         nlp_form=fidelity.nlp_formulation,
     )
-    dataset = DatasetParams(
-        starts=loop.dataset_starts,
-        steps_per_rollout=rollout_steps,
-        robot_position=robot.start,
-        stop_at_goal=fidelity.is_original("dataset_rule"),
+
+
+def _dataset_params(blocks: _Blocks) -> DatasetParams:
+    """How the initial dataset is collected (S2.5; ORIGINAL 2.6 under ``dataset_rule``)."""
+    return DatasetParams(
+        starts=blocks.loop.dataset_starts,
+        steps_per_rollout=blocks.rollout_steps,
+        robot_position=blocks.robot.start,
+        stop_at_goal=blocks.fidelity.is_original("dataset_rule"),
     )
-    experiment = config.get("experiment_name", "single")
-    for source, name_key, name in (
-        (src["env"], "env.name", environment.name),
-        (src["human"], "human.name", behaviour.name),
-        (src["planner"], "planner.name", planner_config.name),
-        (top, "experiment_name", experiment),
-    ):
+
+
+def _results_dir(
+    config: Mapping[str, Any],
+    blocks: _Blocks,
+    experiment: Any,
+    src: Mapping[str, str],
+    top: str,
+) -> Path:
+    """The results folder, after the names that become its sub-folders (records.layout).
+
+    Every name must be a safe folder name; the folder must be one (or not exist yet); then the
+    names of the env, human and planner files must equal their file names.
+    """
+    named = (
+        (src["env"], "env.name", blocks.environment.name),
+        (src["human"], "human.name", blocks.behaviour.name),
+        (src["planner"], "planner.name", blocks.planner.name),
+    )
+    for source, name_key, name in (*named, (top, "experiment_name", experiment)):
         problem = name_problem(name)
         if problem is not None:  # names become folders under results_dir (records.layout)
             raise SettingsError(source, name_key, name, problem)
-    results_dir = config.get("results_dir", "results")
+    results_dir = config.get("results_dir", default_results_dir(experiment))
     if not isinstance(results_dir, str) or not results_dir.strip():
         raise SettingsError(top, "results_dir", results_dir, "expected a folder name")
     if Path(results_dir).exists() and not Path(results_dir).is_dir():
         raise SettingsError(top, "results_dir", results_dir, "exists and is not a folder")
-    for source, name_key, name in (
-        (src["env"], "env.name", environment.name),
-        (src["human"], "human.name", behaviour.name),
-        (src["planner"], "planner.name", planner_config.name),
-    ):
+    for source, name_key, name in named:
         _check_name_is_file_name(source, name_key, name)
-    key = TrialKey(
-        env=environment.name,
-        human=behaviour.name,
-        planner=planner_config.name,
-        trial=trial,
-    )
-    return TrialSettings(
-        key=key,
-        experiment=str(experiment),
-        base_seed=seed,
-        environment=environment,
-        behaviour=behaviour,
-        world=world,
-        dataset=dataset,
-        planner=spec,
-        planner_config=planner_config,
-        gp=gp,
-        loop=loop,
-        safety=safety,
-        results_dir=Path(results_dir),
-        config=dict(config),
-        fidelity=fidelity,
-        codegen=codegen,
-    )
+    return Path(results_dir)
 
 
 def file_choice(source: str, group: str) -> str | None:
