@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import casadi as ca
 import numpy as np
@@ -39,9 +39,6 @@ ArrayLike = Any
 #: Dimension of the human's position and velocity (2-D benchmark, S1).
 DIM = 2
 
-#: How the squared radius of the remainder term may be computed (ReachabilityParams.radius).
-RADIUS_METHODS = ("exact", "power_iteration")
-
 #: Which GP standard deviation the ellipsoids are built from (ReachabilityParams.uncertainty):
 #: the latent ``sigma_j`` of S3/S4, or the predictive ``sqrt(sigma_j^2 + n_j)`` with the fitted
 #: noise variance ``n_j`` (README "Beyond the paper").
@@ -56,9 +53,6 @@ TRACE_GUARD = 1e-12
 
 #: The original's guard in the Minkowski weight, on the second summand's trace only (ORIGINAL 4.1).
 ORIGINAL_TRACE_GUARD = 1e-9
-
-#: How Minkowski sums are formed (ReachabilityParams.minkowski_sum; fidelity.minkowski_sum).
-MINKOWSKI_FORMS = ("guarded", "original")
 
 #: Smoothing added under the discriminant of the 2x2 eigenvalue formula,
 #: ``lambda_max = (tr Q + sqrt((Q11 - Q22)^2 + 4 Q12^2 + EIGEN_SMOOTHING)) / 2`` (units m^4).
@@ -93,14 +87,15 @@ class ReachabilityParams:
     horizon : int
         Prediction horizon ``T``: ellipsoids ``E^1 .. E^T`` (S4, T = 4).
     radius : {"exact", "power_iteration"}
-        How ``r^2`` of the remainder is computed: :func:`squared_radius` (S4, S11.5) or the
-        original's :func:`squared_radius_power_iteration` (ORIGINAL 4.1; set through
-        ``fidelity.radius``).
+        How ``r^2`` of the remainder is computed (:data:`RADII`): :func:`squared_radius` (S4,
+        S11.5) or the original's :func:`squared_radius_power_iteration` (ORIGINAL 4.1; set
+        through ``fidelity.radius``).
     power_iterations : int
         Iterations of the original's power method (8).
     minkowski_sum : {"guarded", "original"}
-        ``guarded``: :func:`minkowski_sum` with :data:`TRACE_GUARD` on both traces; ``original``:
-        the original's guard and order of summands (ORIGINAL 4.1, 4.3; ``fidelity.minkowski_sum``).
+        How the S4 step forms its Minkowski sums (:data:`MINKOWSKI_SUMS`): ``guarded``,
+        :func:`guarded_sum`, or ``original``, :func:`original_sum`, the original's guard and
+        order of summands (ORIGINAL 4.1, 4.3; ``fidelity.minkowski_sum``).
     uncertainty : {"latent", "predictive"}
         The standard deviation every ``sigma_j`` of S4 stands for: ``latent`` (S3, the paper's
         and the default) or ``predictive``, ``sqrt(sigma_j^2 + n_j)`` with the GP's fitted noise
@@ -141,6 +136,16 @@ class ReachabilityParams:
             raise ValueError(f"dt must be > 0, got {self.dt}")
         if self.horizon < 1:
             raise ValueError(f"horizon must be >= 1, got {self.horizon}")
+
+    @property
+    def minkowski(self) -> MinkowskiRule:
+        """The Minkowski-sum rule :attr:`minkowski_sum` names (:data:`MINKOWSKI_SUMS`)."""
+        return MINKOWSKI_SUMS[self.minkowski_sum]
+
+    @property
+    def remainder_radius(self) -> RadiusRule:
+        """The ``r^2`` rule :attr:`radius` names (:data:`RADII`)."""
+        return RADII[self.radius]
 
 
 # --------------------------------------------------------------------------------------------
@@ -321,6 +326,35 @@ def minkowski_sum(
     return EllipsoidExpr(e1.centre + e2.centre, shape)
 
 
+class MinkowskiRule(Protocol):
+    """How the S4 step forms the Minkowski sum of a term and the error added to it."""
+
+    def __call__(self, term: EllipsoidExpr, error: EllipsoidExpr) -> EllipsoidExpr:
+        """Outer ellipsoid of ``term (+) error`` (the linear part and the remainder, or the
+        mean box and the std box of the remainder)."""
+        ...
+
+
+def guarded_sum(term: EllipsoidExpr, error: EllipsoidExpr) -> EllipsoidExpr:
+    """S4: :func:`minkowski_sum` ``term (+) error``, :data:`TRACE_GUARD` on both traces."""
+    return minkowski_sum(term, error)
+
+
+def original_sum(term: EllipsoidExpr, error: EllipsoidExpr) -> EllipsoidExpr:
+    """ORIGINAL 4.1, 4.3: the original's order, ``error`` first (the remainder, or ``Q_sigma``),
+    and its guard on the second summand's trace only (``fidelity.minkowski_sum: original``)."""
+    return minkowski_sum(error, term, original_guard=True)
+
+
+#: The Minkowski-sum rules, by the name ``ReachabilityParams.minkowski_sum`` (and
+#: ``fidelity.minkowski_sum``) gives them: first the default, then the original's.
+MINKOWSKI_SUMS: dict[str, MinkowskiRule] = {"guarded": guarded_sum, "original": original_sum}
+
+#: The allowed values of ``ReachabilityParams.minkowski_sum`` (declared once, by
+#: :data:`MINKOWSKI_SUMS`).
+MINKOWSKI_FORMS = tuple(MINKOWSKI_SUMS)
+
+
 def squared_radius(shape: ArrayLike) -> Expr:
     """Squared radius ``r^2 = lambda_max(Q)`` of a symmetric 2x2 shape, in closed form (S4, S11.5).
 
@@ -374,9 +408,23 @@ def squared_radius_power_iteration(shape: ArrayLike, n_iterations: int) -> Expr:
 
 def remainder_squared_radius(shape: ArrayLike, params: ReachabilityParams) -> Expr:
     """``r^2`` of the remainder term by the method ``params.radius`` (S4; ORIGINAL 4.1)."""
-    if params.radius == "power_iteration":
-        return squared_radius_power_iteration(shape, params.power_iterations)
-    return squared_radius(shape)
+    return params.remainder_radius(shape, params)
+
+
+#: ``rule(Q, params) -> r^2``: one way to compute the remainder's squared radius (S4).
+RadiusRule = Callable[[ArrayLike, "ReachabilityParams"], Expr]
+
+#: The ways ``r^2`` may be computed, by the name ``ReachabilityParams.radius`` (and
+#: ``fidelity.radius``) gives them: first the default, then the original's (ORIGINAL 4.1).
+RADII: dict[str, RadiusRule] = {
+    "exact": lambda shape, params: squared_radius(shape),
+    "power_iteration": lambda shape, params: squared_radius_power_iteration(
+        shape, params.power_iterations
+    ),
+}
+
+#: The allowed values of ``ReachabilityParams.radius`` (declared once, by :data:`RADII`).
+RADIUS_METHODS = tuple(RADII)
 
 
 def quadratic_form_inverse(shape: ArrayLike, offset: ArrayLike) -> Expr:
@@ -529,9 +577,7 @@ def remainder_ellipsoid(
     zero = ca.DM.zeros(DIM, 1)
     mean_box = EllipsoidExpr(zero, box_to_ellipsoid(mean_half_widths))
     std_box = EllipsoidExpr(zero, box_to_ellipsoid(std_half_widths))
-    if params.minkowski_sum == "original":
-        return minkowski_sum(std_box, mean_box, original_guard=True)  # ORIGINAL 4.3: Q_sigma first
-    return minkowski_sum(mean_box, std_box)
+    return params.minkowski(mean_box, std_box)
 
 
 def propagate(
@@ -577,13 +623,8 @@ def propagate(
     position_linear = EllipsoidExpr(e.centre + mu, growth @ e.shape @ growth.T)
     velocity_linear = EllipsoidExpr(mu / dt, (a / dt) @ e.shape @ (a / dt).T)
     velocity_remainder = EllipsoidExpr(remainder.centre / dt, remainder.shape / dt**2)
-    if params.minkowski_sum == "original":  # ORIGINAL 4.3: the remainder first
-        position = minkowski_sum(remainder, position_linear, original_guard=True)
-        velocity = minkowski_sum(velocity_remainder, velocity_linear, original_guard=True)
-    else:
-        position = minkowski_sum(position_linear, remainder)
-        velocity = minkowski_sum(velocity_linear, velocity_remainder)
-    return position, velocity
+    add = params.minkowski
+    return add(position_linear, remainder), add(velocity_linear, velocity_remainder)
 
 
 #: ``gp_eval(z) -> (mu, sigma, A)``: GP mean (2-vector), standard deviation (2-vector) and
