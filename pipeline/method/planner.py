@@ -35,13 +35,18 @@ chosen for speed (measured on 72 closed-loop problems, see ``pipeline.tools.benc
   barrier problem and the optimum are unchanged), so that IPOPT's ``bound_push`` (absolute 0.01)
   does not move the human-free initial guess by a sixth of the control range.
 * The ellipsoid algebra of S4 (:func:`pipeline.method.ellipsoids.propagate`) is one SX function
-called
-  from the MX graph (fewer MX nodes; the GP stays in MX, see :mod:`pipeline.method.gp_casadi`).
+  called from the MX graph (fewer MX nodes; the GP stays in MX, see
+  :mod:`pipeline.method.gp_casadi`).
+
+The variants of the fidelity switches are objects chosen once by name: the formulation of the
+NLP (:class:`NlpFormulation`: :class:`ReducedFormulation` above, the original's
+:class:`OriginalFormulation`; :data:`NLP_FORMULATIONS`, ``fidelity.nlp_formulation``) and the
+form of the surrogate (:data:`SURROGATE_ROWS`, ``fidelity.surrogate``); their names are the
+allowed values (:data:`NLP_FORMS`, :data:`SURROGATE_FORMS`).
 
 How the functions are evaluated is a separate, speed-only choice (:mod:`pipeline.method.codegen`):
-the
-interpreted MX functions, or the same functions generated as C, compiled once and cached on disk
-(about half the PlanTime, bit-identical results). A planner starts interpreted and switches to
+the interpreted MX functions, or the same functions generated as C, compiled once and cached on
+disk (about half the PlanTime, bit-identical results). A planner starts interpreted and switches to
 the compiled library as soon as it exists (:attr:`Planner.compiled`).
 """
 
@@ -49,8 +54,9 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 import casadi as ca
 import numpy as np
@@ -78,10 +84,6 @@ SafetyKind = Literal["ca", "casi", "none"]
 #: Safety definitions a planner may have: S1.4's two and ``none``, the unconstrained baseline
 #: (no human constraint at all; its ellipsoids are still computed and recorded).
 SAFETY_KINDS = ("ca", "casi", "none")
-#: Forms of the CASI surrogate given to IPOPT (PlannerSpec.surrogate_form).
-SURROGATE_FORMS = ("rescaled", "original")
-#: Formulations of the NLP (PlannerSpec.nlp_form).
-NLP_FORMS = ("reduced", "original")
 #: ORIGINAL 6.2, 6.4: the original's tolerance band of its equality rows (dynamics, rest).
 ORIGINAL_EQUALITY_BAND = 1e-6
 PlanStatus = Literal["feasible", "shifted", "stop"]
@@ -346,6 +348,346 @@ def surrogate_nlp_rows(si_values: Any, ca_value: Any, theta1: float, theta2: flo
     return ca.fmin(si_values / theta1, si_values / theta2) - ca_value
 
 
+#: ``rows(C_SI, C_CA, theta1, theta2)``: the CASI surrogate's rows in one of its forms.
+SurrogateRows = Callable[[Any, Any, float, float], Any]
+
+#: The forms in which the CASI surrogate may reach IPOPT, by the name
+#: ``PlannerSpec.surrogate_form`` (and ``fidelity.surrogate``) gives them: first the default,
+#: the equivalent :func:`surrogate_nlp_rows`, then the original's, S5's own form.
+SURROGATE_ROWS: dict[str, SurrogateRows] = {
+    "rescaled": surrogate_nlp_rows,
+    "original": surrogate_constraints,
+}
+
+#: The allowed values of ``PlannerSpec.surrogate_form`` (declared once, by :data:`SURROGATE_ROWS`).
+SURROGATE_FORMS = tuple(SURROGATE_ROWS)
+
+
+# ------------------------------------------------------------------ the robot's rows
+
+
+def _reduced_robot_rows(
+    robot: RobotParams, positions: list[Any], velocities: list[Any]
+) -> list[_Constraint]:
+    """Bounds of ``pR^t`` and ``vR^t`` and the terminal rest (S6.1), the dynamics eliminated."""
+    lo, hi = robot.position_bounds
+    vb = robot.velocity_bound
+    out: list[_Constraint] = []
+    for t, (p, v) in enumerate(zip(positions, velocities, strict=True), start=1):
+        for axis, name in enumerate("xy"):
+            out.append(_Constraint(f"position[t={t},{name}]", p[axis], lo, hi))
+            out.append(_Constraint(f"velocity[t={t},{name}]", v[axis], -vb, vb))
+    for axis, name in enumerate("xy"):
+        # Terminal rest (paper constraint (d)).
+        out.append(_Constraint(f"terminal_rest[{name}]", velocities[-1][axis], 0.0, 0.0))
+    return out
+
+
+def _original_bound_rows(
+    robot: RobotParams, positions: list[Any], velocities: list[Any], controls: list[Any]
+) -> list[_Constraint]:
+    """The original's bound rows, in its order (ORIGINAL 6.4): ``u``, ``pR``, then ``vR`` with
+    ``vR^T`` within the equality band (terminal rest)."""
+    lo, hi = robot.position_bounds
+    ub, vb, band = robot.control_bound, robot.velocity_bound, ORIGINAL_EQUALITY_BAND
+    horizon = robot.horizon
+    rows: list[_Constraint] = []
+    for name, values, lower, upper in (
+        ("control", controls, -ub, ub),
+        ("position", positions, lo, hi),
+    ):
+        rows += [
+            _Constraint(f"{name}[t={t + 1},{'xy'[a]}]", values[t][a], lower, upper)
+            for t in range(horizon)
+            for a in range(DIM)
+        ]
+    for t in range(horizon):
+        bound = band if t == horizon - 1 else vb
+        name = "terminal_rest" if t == horizon - 1 else "velocity"
+        for a in range(DIM):
+            rows.append(
+                _Constraint(f"{name}[t={t + 1},{'xy'[a]}]", velocities[t][a], -bound, bound)
+            )
+    return rows
+
+
+def _original_dynamics_rows(
+    robot: RobotParams,
+    p_r0: Any,
+    v_r0: Any,
+    positions: list[Any],
+    velocities: list[Any],
+    controls: list[Any],
+) -> list[_Constraint]:
+    """The dynamics of S6.2 as the original's equality rows within the band (ORIGINAL 6.4):
+    every position row, then every velocity row."""
+    band = ORIGINAL_EQUALITY_BAND
+    previous_p, previous_v = p_r0, v_r0
+    position_rows, velocity_rows = [], []
+    for t in range(robot.horizon):
+        p_next = previous_p + robot.dt * velocities[t]
+        v_next = previous_v + robot.dt * controls[t] / robot.mass
+        for a in range(DIM):
+            position_rows.append(
+                _Constraint(
+                    f"dynamics_position[t={t + 1},{'xy'[a]}]",
+                    positions[t][a] - p_next[a],
+                    -band,
+                    band,
+                )
+            )
+            velocity_rows.append(
+                _Constraint(
+                    f"dynamics_velocity[t={t + 1},{'xy'[a]}]",
+                    velocities[t][a] - v_next[a],
+                    -band,
+                    band,
+                )
+            )
+        previous_p, previous_v = positions[t], velocities[t]
+    return position_rows + velocity_rows
+
+
+def _objective(robot: RobotParams, control: Any, positions: list[Any], goal: Any) -> Any:
+    """``J = w_u sum_t ||u^t||^2 + w_T ||pR^T - pR*||^2`` (S6.1)."""
+    return robot.control_weight * ca.sumsqr(control) + robot.terminal_weight * ca.sumsqr(
+        positions[-1] - goal
+    )
+
+
+# ------------------------------------------------------------------ the NLP's formulations
+
+
+@dataclass(frozen=True)
+class _Symbols:
+    """The NLP's symbols (S6.1): the scaled controls and every parameter."""
+
+    scaled: Any
+    """``w = u / u_max`` (``T * 2``): the reduced NLP's and the human-free QP's variables."""
+    robot_position: Any
+    """``pR^0``."""
+    robot_velocity: Any
+    """``vR^0``."""
+    goal: Any
+    """``pR*``."""
+    first: Any
+    """``E_p^1``, ``E_v^1`` (S4 step 1), computed numerically before the solve."""
+    gp: Any
+    """The GP posterior (:meth:`pipeline.method.gp_casadi.CasadiGP.pack`)."""
+    parameters: Any
+    """All of them, the NLP's parameter vector ``[pR0; vR0; goal; E1; gp]``."""
+
+
+@dataclass(frozen=True)
+class _Trajectory:
+    """The robot's plan over the horizon as expressions of an NLP's decision vector."""
+
+    decision: Any
+    """The decision vector ``x`` the expressions depend on."""
+    control: Any
+    """``u^1..u^T`` as one vector (the objective's)."""
+    controls: list[Any]
+    """``u^1..u^T``, 2-vectors."""
+    positions: list[Any]
+    """``pR^1..pR^T``."""
+    velocities: list[Any]
+    """``vR^1..vR^T``."""
+
+
+def _reduced_trajectory(symbols: _Symbols, robot: RobotParams) -> _Trajectory:
+    """The plan in the scaled controls, positions and velocities from the dynamics (S6.2)."""
+    u = symbols.scaled * robot.control_bound
+    controls = [u[DIM * t : DIM * (t + 1)] for t in range(robot.horizon)]
+    positions, velocities = rollout(
+        symbols.robot_position, symbols.robot_velocity, controls, robot.dt
+    )
+    return _Trajectory(symbols.scaled, u, controls, positions, velocities)
+
+
+class NlpFormulation(Protocol):
+    """How the MPC of S6.1 is posed to IPOPT (``PlannerSpec.nlp_form``; one object per form).
+
+    Everything the two formulations do differently is here: the decision variables, the
+    robot's rows, the variable bounds, the initial point and how a solution is read back.
+    """
+
+    name: str
+    """The form's name (``PlannerSpec.nlp_form``, ``fidelity.nlp_formulation``)."""
+    keeps_first_workspace: bool
+    """The ``workspace[t=1,..]`` rows (constant in ``x``) are rows of the NLP too."""
+    variable_bound: float
+    """Every decision variable lies in ``[-b, b]``."""
+
+    def trajectory(
+        self, symbols: _Symbols, reduced: _Trajectory, robot: RobotParams
+    ) -> _Trajectory:
+        """The plan as expressions of this form's decision vector (``reduced``: in ``w``)."""
+        ...
+
+    def robot_rows(
+        self, symbols: _Symbols, trajectory: _Trajectory, robot: RobotParams
+    ) -> tuple[list[_Constraint], list[_Constraint]]:
+        """The robot's named rows (feasibility, S6.1) and the robot's rows IPOPT sees."""
+        ...
+
+    def initial_point(
+        self,
+        controls: np.ndarray,
+        robot_position: np.ndarray,
+        robot_velocity: np.ndarray,
+        robot: RobotParams,
+    ) -> np.ndarray:
+        """IPOPT's initial point from the guessed controls ``(T, 2)`` (S6.1)."""
+        ...
+
+    def plan(
+        self,
+        x: np.ndarray,
+        robot_position: np.ndarray,
+        robot_velocity: np.ndarray,
+        robot: RobotParams,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The plan at a solution ``x``: controls, velocities and positions, each ``(T, 2)``."""
+        ...
+
+    def control_bound_excess(self, x: np.ndarray, robot: RobotParams) -> np.ndarray:
+        """By how much each control of ``x`` exceeds its bound when that is no NLP row (S6.1)."""
+        ...
+
+
+class ReducedFormulation:
+    """``nlp_form: reduced`` (module docstring): the 8 scaled controls ``w = u / u_max in
+    [-1, 1]``, the dynamics eliminated, the ``E^1`` workspace rows checked outside the NLP."""
+
+    name = "reduced"
+    keeps_first_workspace = False
+    variable_bound = 1.0
+
+    def trajectory(
+        self, symbols: _Symbols, reduced: _Trajectory, robot: RobotParams
+    ) -> _Trajectory:
+        """The reduced plan itself."""
+        return reduced
+
+    def robot_rows(
+        self, symbols: _Symbols, trajectory: _Trajectory, robot: RobotParams
+    ) -> tuple[list[_Constraint], list[_Constraint]]:
+        """The same rows for both: bounds of ``pR^t``, ``vR^t`` and the terminal rest."""
+        positions, velocities = trajectory.positions, trajectory.velocities
+        return (
+            _reduced_robot_rows(robot, positions, velocities),
+            _reduced_robot_rows(robot, positions, velocities),
+        )
+
+    def initial_point(
+        self,
+        controls: np.ndarray,
+        robot_position: np.ndarray,
+        robot_velocity: np.ndarray,
+        robot: RobotParams,
+    ) -> np.ndarray:
+        """The scaled controls."""
+        return controls.ravel() / robot.control_bound
+
+    def plan(
+        self,
+        x: np.ndarray,
+        robot_position: np.ndarray,
+        robot_velocity: np.ndarray,
+        robot: RobotParams,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The controls, and the states they lead to (S6.2)."""
+        control = (x * robot.control_bound).reshape(robot.horizon, DIM)
+        rolled = rollout(robot_position, robot_velocity, list(control), robot.dt)
+        return control, np.array(rolled[1]), np.array(rolled[0])
+
+    def control_bound_excess(self, x: np.ndarray, robot: RobotParams) -> np.ndarray:
+        """``|u| <= u_max`` is the variable bound ``|w| <= 1``: checked on ``u = w u_max``."""
+        bound = robot.control_bound
+        control = x * bound
+        return np.asarray(np.maximum(-bound - control, control - bound))
+
+
+class OriginalFormulation:
+    """``nlp_form: original`` (ORIGINAL 6.1-6.5): positions, velocities and controls as 24 free
+    variables, each ``(T, 2)`` stored column by column, the dynamics as equality rows within
+    +-1e-6, every bound as a row and the ``E^1`` workspace rows included."""
+
+    name = "original"
+    keeps_first_workspace = True
+    variable_bound = np.inf
+
+    def trajectory(
+        self, symbols: _Symbols, reduced: _Trajectory, robot: RobotParams
+    ) -> _Trajectory:
+        """ORIGINAL 6.1: ``x = [pR; vR; u]``."""
+        n_u, horizon = DIM * robot.horizon, robot.horizon
+        decision = ca.MX.sym("x", 3 * n_u)
+        positions, velocities, controls = (
+            _original_columns(decision[k * n_u : (k + 1) * n_u], horizon) for k in range(3)
+        )
+        return _Trajectory(decision, ca.vertcat(*controls), controls, positions, velocities)
+
+    def robot_rows(
+        self, symbols: _Symbols, trajectory: _Trajectory, robot: RobotParams
+    ) -> tuple[list[_Constraint], list[_Constraint]]:
+        """The original's rows, judged as IPOPT sees them (ORIGINAL 6.4)."""
+        positions, velocities, controls = (
+            trajectory.positions,
+            trajectory.velocities,
+            trajectory.controls,
+        )
+        p_r0, v_r0 = symbols.robot_position, symbols.robot_velocity
+        rows = _original_bound_rows(robot, positions, velocities, controls)
+        rows += _original_dynamics_rows(robot, p_r0, v_r0, positions, velocities, controls)
+        return rows, rows
+
+    def initial_point(
+        self,
+        controls: np.ndarray,
+        robot_position: np.ndarray,
+        robot_velocity: np.ndarray,
+        robot: RobotParams,
+    ) -> np.ndarray:
+        """ORIGINAL 6.5: the guess's positions, velocities and controls."""
+        positions, velocities = rollout(robot_position, robot_velocity, list(controls), robot.dt)
+        return np.concatenate(
+            [_original_layout(np.array(m)) for m in (positions, velocities, controls)]
+        )
+
+    def plan(
+        self,
+        x: np.ndarray,
+        robot_position: np.ndarray,
+        robot_velocity: np.ndarray,
+        robot: RobotParams,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The solution's own positions, velocities and controls (ORIGINAL 6.1)."""
+        n_u = DIM * robot.horizon
+        positions, velocities, control = (
+            x[k * n_u : (k + 1) * n_u].reshape(DIM, robot.horizon).T for k in range(3)
+        )
+        return control, np.array(velocities), np.array(positions)
+
+    def control_bound_excess(self, x: np.ndarray, robot: RobotParams) -> np.ndarray:
+        """None: the control bounds are rows of the NLP, judged with the others."""
+        return np.zeros(0)
+
+
+#: The NLP's formulations, by the name ``PlannerSpec.nlp_form`` (and
+#: ``fidelity.nlp_formulation``) gives them: first the default, then the original's.
+NLP_FORMULATIONS: dict[str, NlpFormulation] = {
+    "reduced": ReducedFormulation(),
+    "original": OriginalFormulation(),
+}
+
+#: The allowed values of ``PlannerSpec.nlp_form`` (declared once, by :data:`NLP_FORMULATIONS`).
+NLP_FORMS = tuple(NLP_FORMULATIONS)
+
+
+# ------------------------------------------------------------------ the planner
+
+
 class Planner:
     """A built MPC solver for one :class:`PlannerSpec`; reuse it for every step and trial.
 
@@ -362,50 +704,60 @@ class Planner:
     follow ``kind[t=..,i=..]`` so a violated constraint is reported by name (S6.1). The NLP
     given to IPOPT is the equivalent reformulation described in the module docstring;
     :attr:`constraint_names` name the constraints of S5, S6.1, on which feasibility is judged.
+
+    The build is split as do-mpc splits ``prepare_nlp()`` / ``create_nlp()``: the symbols
+    (:meth:`_symbols`), the plan in the formulation's variables (:attr:`formulation`), the
+    ellipsoids of S4 (:meth:`_ellipsoids`), the constraints by kind (:meth:`_constraints`), the
+    objective (:func:`_objective`), the NLP and its solver (:meth:`_create_solver`), the
+    planner's own functions (:meth:`_create_functions`), the human-free QP
+    (:meth:`_create_human_free_qp`) and the compiled library (:meth:`_hook_up_library`).
     """
 
     def __init__(self, spec: PlannerSpec, codegen: CodegenOptions | None = None) -> None:
         started = time.perf_counter()
         self.spec = spec
         self.gp = CasadiGP(spec.gp_max_points)
-        robot = spec.robot
-        horizon = robot.horizon
-        n_u = DIM * horizon
+        self.formulation = NLP_FORMULATIONS[spec.nlp_form]
+        """How the NLP is posed (``spec.nlp_form``), chosen here once."""
+        symbols = self._symbols()
+        # The human-free QP (initial guess) is always posed in the reduced variables.
+        reduced = _reduced_trajectory(symbols, spec.robot)
+        trajectory = self.formulation.trajectory(symbols, reduced, spec.robot)
+        ellipsoids = self._ellipsoids(symbols, trajectory.positions)
+        named, nlp_rows = self._constraints(symbols, trajectory, *ellipsoids)
+        objective = _objective(spec.robot, trajectory.control, trajectory.positions, symbols.goal)
+        self._create_solver(symbols, trajectory.decision, objective, nlp_rows)
+        self._create_functions(symbols, trajectory.decision, objective, named, ellipsoids)
+        self._create_human_free_qp(symbols, reduced)
+        self._hook_up_library(codegen)
+        self.build_time = time.perf_counter() - started
 
-        # Scaled controls w = u / u_max in [-1, 1] (module docstring).
-        scaled = ca.MX.sym("w", n_u)
-        u = scaled * robot.control_bound
+    # ------------------------------------------------------------------ building the NLP
+
+    def _symbols(self) -> _Symbols:
+        """The scaled controls and the parameters (module docstring)."""
+        scaled = ca.MX.sym("w", DIM * self.spec.robot.horizon)
         p_r0 = ca.MX.sym("pR0", DIM)
         v_r0 = ca.MX.sym("vR0", DIM)
         goal = ca.MX.sym("goal", DIM)
         first = ca.MX.sym("E1", 2 * _ELLIPSOID_SIZE)  # E_p^1, E_v^1 (S4 step 1), numeric
         gp_parameters = ca.MX.sym("gp", self.gp.n_parameters)
         parameters = ca.vertcat(p_r0, v_r0, goal, first, gp_parameters)
-        controls = [u[DIM * t : DIM * (t + 1)] for t in range(horizon)]
-        positions, velocities = rollout(p_r0, v_r0, controls, robot.dt)
-        # The human-free QP (initial guess) is always posed in the reduced variables.
-        free_positions, free_velocities = positions, velocities
-        original_form = spec.nlp_form == "original"
-        decision = scaled
-        robot_rows: list[_Constraint] = []
-        if original_form:
-            # ORIGINAL 6.1: x = [pR; vR; u], each (T, 2) stored column by column.
-            decision = ca.MX.sym("x", 3 * n_u)
-            positions, velocities, controls = (
-                _original_columns(decision[k * n_u : (k + 1) * n_u], horizon) for k in range(3)
-            )
-            u = ca.vertcat(*controls)
-            robot_rows = self._original_robot_rows(p_r0, v_r0, positions, velocities, controls)
+        return _Symbols(scaled, p_r0, v_r0, goal, first, gp_parameters, parameters)
 
-        position_ellipsoids = [_unpack_ellipsoid(first[:_ELLIPSOID_SIZE])]
-        velocity_ellipsoids = [_unpack_ellipsoid(first[_ELLIPSOID_SIZE:])]
+    def _ellipsoids(
+        self, symbols: _Symbols, positions: list[Any]
+    ) -> tuple[list[EllipsoidExpr], list[EllipsoidExpr]]:
+        """``E_p^1..E_p^T``, ``E_v^1..E_v^T``: ``E^1`` from the parameters, then each step
+        linearised at ``zbar = (c_p^t, pR^t)`` (S4)."""
+        position_ellipsoids = [_unpack_ellipsoid(symbols.first[:_ELLIPSOID_SIZE])]
+        velocity_ellipsoids = [_unpack_ellipsoid(symbols.first[_ELLIPSOID_SIZE:])]
         step = self._propagation_function()
-        predictive = spec.reachability.uncertainty == "predictive"
-        for t in range(1, horizon):
-            # E^{t+1} linearised at zbar = (c_p^t, pR^t) (S4).
+        predictive = self.spec.reachability.uncertainty == "predictive"
+        for t in range(1, self.spec.robot.horizon):
             previous = position_ellipsoids[-1]
             prediction = self.gp.predict(
-                gp_parameters, ca.vertcat(previous.centre, positions[t - 1]), predictive=predictive
+                symbols.gp, ca.vertcat(previous.centre, positions[t - 1]), predictive=predictive
             )
             c_p, q_p, c_v, q_v = step(
                 previous.centre,
@@ -416,77 +768,98 @@ class Planner:
             )
             position_ellipsoids.append(EllipsoidExpr(c_p, q_p))
             velocity_ellipsoids.append(EllipsoidExpr(c_v, q_v))
+        return position_ellipsoids, velocity_ellipsoids
 
+    def _constraints(
+        self,
+        symbols: _Symbols,
+        trajectory: _Trajectory,
+        position_ellipsoids: list[EllipsoidExpr],
+        velocity_ellipsoids: list[EllipsoidExpr],
+    ) -> tuple[list[_Constraint], list[_Constraint]]:
+        """The named rows (S5, S6.1: feasibility) and the rows IPOPT sees, with their bounds.
+
+        Both are the robot's rows (:attr:`formulation`) followed by the human's
+        (:meth:`_human_constraints`).
+        """
         human = {
             form: self._human_constraints(
-                positions,
-                velocities,
-                position_ellipsoids,
-                velocity_ellipsoids,
-                nlp_form=form,
-                keep_first_workspace=original_form,
+                trajectory, position_ellipsoids, velocity_ellipsoids, nlp_form=form
             )
             for form in (False, True)
         }
-        if original_form:
-            named = robot_rows + human[False]
-            nlp_rows = robot_rows + human[True]
-        else:
-            named = self._dynamics_constraints(positions, velocities) + human[False]
-            nlp_rows = self._dynamics_constraints(positions, velocities) + human[True]
+        robot_named, robot_nlp = self.formulation.robot_rows(symbols, trajectory, self.spec.robot)
+        named = robot_named + human[False]
+        nlp_rows = robot_nlp + human[True]
         self.constraint_names = tuple(c.name for c in named)
         self._lbg = np.array([c.lower for c in named], dtype=float)
         self._ubg = np.array([c.upper for c in named], dtype=float)
         self._nlp_lbg = np.array([c.lower for c in nlp_rows], dtype=float)
         self._nlp_ubg = np.array([c.upper for c in nlp_rows], dtype=float)
-        n_x = decision.numel()
-        self._lbx = np.full(n_x, -np.inf if original_form else -1.0)
-        self._ubx = np.full(n_x, np.inf if original_form else 1.0)
-        self._free_bound = np.ones(n_u)
+        n_x = trajectory.decision.numel()
+        self._lbx = np.full(n_x, -self.formulation.variable_bound)
+        self._ubx = np.full(n_x, self.formulation.variable_bound)
+        return named, nlp_rows
 
-        objective = robot.control_weight * ca.sumsqr(u) + robot.terminal_weight * ca.sumsqr(
-            positions[-1] - goal
-        )
-        free_objective = robot.control_weight * ca.sumsqr(
-            scaled * robot.control_bound
-        ) + robot.terminal_weight * ca.sumsqr(free_positions[-1] - goal)
+    def _create_solver(
+        self, symbols: _Symbols, decision: Any, objective: Any, rows: list[_Constraint]
+    ) -> None:
+        """The NLP ``min_x f(x, p) s.t. g(x, p) in [lbg, ubg]`` and its IPOPT solver."""
         nlp = {
             "x": decision,
-            "p": parameters,
+            "p": symbols.parameters,
             "f": objective,
-            "g": ca.vertcat(*[c.expression for c in nlp_rows]),
+            "g": ca.vertcat(*[c.expression for c in rows]),
         }
         options: dict[str, Any] = {
-            "print_time": spec.solver.print_time,
+            "print_time": self.spec.solver.print_time,
             "record_time": True,
             # CasADi's multipliers of the parameters, computed after IPOPT has finished: ~1 ms
             # per solve for the GP's thousands of parameters, and never used (speed only: the
             # solve and its statistics are unchanged).
             "calc_lam_p": False,
-            "ipopt": dict(spec.solver.ipopt),
+            "ipopt": dict(self.spec.solver.ipopt),
         }
         self._solver_options = options
         self._solver = ca.nlpsol(_SOLVER_NAME, "ipopt", nlp, options)
+
+    def _create_functions(
+        self,
+        symbols: _Symbols,
+        decision: Any,
+        objective: Any,
+        named: list[_Constraint],
+        ellipsoids: tuple[list[EllipsoidExpr], list[EllipsoidExpr]],
+    ) -> None:
+        """The planner's own functions of ``(x, p)``: the named rows, ``J``, the ellipsoids; and
+        ``E^1`` of the current state (:meth:`nlp_parameters`)."""
+        parameters = symbols.parameters
         self._g_function = ca.Function(
             "constraints", [decision, parameters], [ca.vertcat(*[c.expression for c in named])]
         )
         self._objective_function = ca.Function("objective", [decision, parameters], [objective])
         ellipsoid_outputs = []
-        for e in (*position_ellipsoids, *velocity_ellipsoids):
+        for e in (*ellipsoids[0], *ellipsoids[1]):
             ellipsoid_outputs += [e.centre, e.shape]
         self._ellipsoid_function = ca.Function(
             "ellipsoids", [decision, parameters], ellipsoid_outputs
         )
         self._first_step_function = self._build_first_step()
 
-        # The human-free problem (S6.1 initial guess): same objective and robot constraints.
-        free = self._dynamics_constraints(free_positions, free_velocities)
+    def _create_human_free_qp(self, symbols: _Symbols, reduced: _Trajectory) -> None:
+        """The human-free problem (S6.1 initial guess): same objective and robot constraints, in
+        the scaled controls."""
+        robot = self.spec.robot
+        free = _reduced_robot_rows(robot, reduced.positions, reduced.velocities)
         qp = {
-            "x": scaled,
-            "p": ca.vertcat(p_r0, v_r0, goal),
-            "f": free_objective,
+            "x": symbols.scaled,
+            "p": ca.vertcat(symbols.robot_position, symbols.robot_velocity, symbols.goal),
+            "f": _objective(
+                robot, symbols.scaled * robot.control_bound, reduced.positions, symbols.goal
+            ),
             "g": ca.vertcat(*[c.expression for c in free]),
         }
+        self._free_bound = np.ones(DIM * robot.horizon)
         self._free_lbg = np.array([c.lower for c in free], dtype=float)
         self._free_ubg = np.array([c.upper for c in free], dtype=float)
         self._qp = ca.qpsol(
@@ -500,6 +873,10 @@ class Planner:
                 "error_on_fail": False,
             },
         )
+
+    def _hook_up_library(self, codegen: CodegenOptions | None) -> None:
+        """Evaluate the NLP from its compiled library when ``codegen`` asks for it (and it
+        exists; its build starts otherwise)."""
         self.compiled = False
         """The NLP is evaluated from the compiled library (:mod:`pipeline.method.codegen`)."""
         self._codegen_enabled = codegen is not None and codegen.enabled
@@ -507,7 +884,6 @@ class Planner:
         if codegen is not None and codegen.enabled:
             self._library = FunctionLibrary(self.compilable_functions(), codegen)
             self._adopt_compiled()
-        self.build_time = time.perf_counter() - started
 
     # ------------------------------------------------------------------ compiled evaluation
 
@@ -599,123 +975,72 @@ class Planner:
         )
         return ca.Function("first_step", [p_h0, p_r0, gp_parameters], [packed])
 
-    # ------------------------------------------------------------------ constraints
-
-    def _dynamics_constraints(
-        self, positions: list[Any], velocities: list[Any]
-    ) -> list[_Constraint]:
-        robot = self.spec.robot
-        lo, hi = robot.position_bounds
-        vb = robot.velocity_bound
-        out: list[_Constraint] = []
-        for t, (p, v) in enumerate(zip(positions, velocities, strict=True), start=1):
-            for axis, name in enumerate("xy"):
-                out.append(_Constraint(f"position[t={t},{name}]", p[axis], lo, hi))
-                out.append(_Constraint(f"velocity[t={t},{name}]", v[axis], -vb, vb))
-        for axis, name in enumerate("xy"):
-            # Terminal rest (paper constraint (d)).
-            out.append(_Constraint(f"terminal_rest[{name}]", velocities[-1][axis], 0.0, 0.0))
-        return out
-
-    def _original_robot_rows(
-        self,
-        p_r0: Any,
-        v_r0: Any,
-        positions: list[Any],
-        velocities: list[Any],
-        controls: list[Any],
-    ) -> list[_Constraint]:
-        """The original's robot rows, in its order (ORIGINAL 6.4): bounds of u, pR and vR
-        (``vR^T`` within the equality band: terminal rest), then the dynamics of S6.2 as
-        equalities within the band."""
-        robot = self.spec.robot
-        lo, hi = robot.position_bounds
-        ub, vb, band = robot.control_bound, robot.velocity_bound, ORIGINAL_EQUALITY_BAND
-        horizon = robot.horizon
-        rows: list[_Constraint] = []
-        for name, values, lower, upper in (
-            ("control", controls, -ub, ub),
-            ("position", positions, lo, hi),
-        ):
-            rows += [
-                _Constraint(f"{name}[t={t + 1},{'xy'[a]}]", values[t][a], lower, upper)
-                for t in range(horizon)
-                for a in range(DIM)
-            ]
-        for t in range(horizon):
-            bound = band if t == horizon - 1 else vb
-            name = "terminal_rest" if t == horizon - 1 else "velocity"
-            for a in range(DIM):
-                rows.append(
-                    _Constraint(f"{name}[t={t + 1},{'xy'[a]}]", velocities[t][a], -bound, bound)
-                )
-        previous_p, previous_v = p_r0, v_r0
-        position_rows, velocity_rows = [], []
-        for t in range(horizon):
-            p_next = previous_p + robot.dt * velocities[t]
-            v_next = previous_v + robot.dt * controls[t] / robot.mass
-            for a in range(DIM):
-                position_rows.append(
-                    _Constraint(
-                        f"dynamics_position[t={t + 1},{'xy'[a]}]",
-                        positions[t][a] - p_next[a],
-                        -band,
-                        band,
-                    )
-                )
-                velocity_rows.append(
-                    _Constraint(
-                        f"dynamics_velocity[t={t + 1},{'xy'[a]}]",
-                        velocities[t][a] - v_next[a],
-                        -band,
-                        band,
-                    )
-                )
-            previous_p, previous_v = positions[t], velocities[t]
-        return rows + position_rows + velocity_rows
+    # ------------------------------------------------------------------ the human's rows
 
     def _human_constraints(
         self,
-        positions: list[Any],
-        velocities: list[Any],
+        trajectory: _Trajectory,
         position_ellipsoids: list[EllipsoidExpr],
         velocity_ellipsoids: list[EllipsoidExpr],
         *,
         nlp_form: bool,
-        keep_first_workspace: bool = False,
     ) -> list[_Constraint]:
         """Paper (b) and the CA / CASI constraints (none for ``safety: none``); ``nlp_form`` selects
         IPOPT's equivalent rows.
 
-        In the NLP form the ``workspace[t=1,..]`` rows (constant in ``x``) are left out and the
-        surrogate is :func:`surrogate_nlp_rows`; otherwise every row is the method's quantity.
+        In the NLP form the ``workspace[t=1,..]`` rows (constant in ``x``) are left out unless the
+        formulation keeps them, and the surrogate is in ``spec.surrogate_form``; otherwise every
+        row is the method's quantity.
         """
-        spec = self.spec
-        if spec.safety == "none":
+        if self.spec.safety == "none":
             return []  # the unconstrained baseline: no constraint involves the human
-        lo, hi = spec.robot.human_workspace
+        skip_first = nlp_form and not self.formulation.keeps_first_workspace
+        return self._workspace_rows(position_ellipsoids, skip_first) + self._safety_rows(
+            trajectory, position_ellipsoids, velocity_ellipsoids, nlp_form
+        )
+
+    def _workspace_rows(
+        self, position_ellipsoids: list[EllipsoidExpr], skip_first: bool
+    ) -> list[_Constraint]:
+        """Paper (b): ``E_p^t`` inside ``P_H`` (``skip_first``: from ``t = 2``)."""
+        lo, hi = self.spec.robot.human_workspace
         out: list[_Constraint] = []
         for t, e_p in enumerate(position_ellipsoids, start=1):
-            if nlp_form and t == 1 and not keep_first_workspace:
+            if skip_first and t == 1:
                 continue  # E_p^1 is a parameter: checked numerically, not given to IPOPT
-            # Paper (b): E_p^t inside P_H.
             values = workspace_constraints(e_p, (lo, lo), (hi, hi))
             for i in range(_N_BOX_ROWS):
                 out.append(_Constraint(f"workspace[t={t},i={i + 1}]", values[i], -np.inf, 0.0))
+        return out
+
+    def _safety_rows(
+        self,
+        trajectory: _Trajectory,
+        position_ellipsoids: list[EllipsoidExpr],
+        velocity_ellipsoids: list[EllipsoidExpr],
+        nlp_form: bool,
+    ) -> list[_Constraint]:
+        """``ca[t=..]`` (S1.4, S6.1) or the CASI surrogate's ``si[t=..,i=..]`` (S5), in S5's own
+        form or, for IPOPT (``nlp_form``), in the form :data:`SURROGATE_ROWS` names."""
+        spec = self.spec
         safety = spec.safety_params
+        surrogate = SURROGATE_ROWS[spec.surrogate_form] if nlp_form else surrogate_constraints
+        out: list[_Constraint] = []
         for t, (p, v, e_p, e_v) in enumerate(
-            zip(positions, velocities, position_ellipsoids, velocity_ellipsoids, strict=True),
+            zip(
+                trajectory.positions,
+                trajectory.velocities,
+                position_ellipsoids,
+                velocity_ellipsoids,
+                strict=True,
+            ),
             start=1,
         ):
             c_ca = ca_constraint(p, e_p, safety.ca_shape_jitter)
             if spec.safety == "ca":
                 out.append(_Constraint(f"ca[t={t}]", c_ca, safety.ca_margin, np.inf))
                 continue
-            si = si_constraints(v, e_v, safety.rho)
-            if nlp_form and spec.surrogate_form == "rescaled":
-                rows = surrogate_nlp_rows(si, c_ca, safety.theta1, safety.theta2)
-            else:
-                rows = surrogate_constraints(si, c_ca, safety.theta1, safety.theta2)
+            rows = surrogate(si_constraints(v, e_v, safety.rho), c_ca, safety.theta1, safety.theta2)
             for i in range(_N_BOX_ROWS):
                 out.append(_Constraint(f"si[t={t},i={i + 1}]", rows[i], -np.inf, 0.0))
         return out
@@ -805,42 +1130,32 @@ class Planner:
         parameters = self.nlp_parameters(p_r, v_r, human_position, gp_parameters)
         guess = self.human_free_plan(p_r, v_r) if initial_guess is None else initial_guess
         guess_controls = np.asarray(guess, dtype=float).reshape(robot.horizon, DIM)
-        original_form = self.spec.nlp_form == "original"
-        if original_form:  # ORIGINAL 6.5: the QP's positions, velocities and controls
-            guess_positions, guess_velocities = rollout(p_r, v_r, list(guess_controls), robot.dt)
-            x0 = np.concatenate(
-                [
-                    _original_layout(np.array(m))
-                    for m in (guess_positions, guess_velocities, guess_controls)
-                ]
-            )
-        else:
-            x0 = guess_controls.ravel() / robot.control_bound
         solution = self._solver(
-            x0=x0,
+            x0=self.formulation.initial_point(guess_controls, p_r, v_r, robot),
             p=parameters,
             lbx=self._lbx,
             ubx=self._ubx,
             lbg=self._nlp_lbg,
             ubg=self._nlp_ubg,
         )
-        stats = self._solver.stats()
         x = np.asarray(solution["x"], dtype=float).ravel()
+        return self._result(x, parameters, self._solver.stats(), p_r, v_r)
+
+    def _result(
+        self,
+        x: np.ndarray,
+        parameters: ca.DM,
+        stats: dict[str, Any],
+        robot_position: np.ndarray,
+        robot_velocity: np.ndarray,
+    ) -> PlanResult:
+        """The :class:`PlanResult` of the solution ``x`` with IPOPT's statistics ``stats``."""
+        horizon = self.spec.robot.horizon
         violated, max_violation = self._violations(x, parameters)
-        if original_form:  # the solution's own positions and velocities (ORIGINAL 6.1)
-            n_u = DIM * robot.horizon
-            positions, velocities, control = (
-                x[k * n_u : (k + 1) * n_u].reshape(DIM, robot.horizon).T for k in range(3)
-            )
-        else:
-            control = (x * robot.control_bound).reshape(robot.horizon, DIM)
-            rolled = rollout(p_r, v_r, list(control), robot.dt)
-            positions, velocities = np.array(rolled[0]), np.array(rolled[1])
-        ellipsoids = [np.asarray(v, dtype=float) for v in self._ellipsoid_function(x, parameters)]
-        pairs = [
-            Ellipsoid(centre=ellipsoids[2 * k].ravel(), shape=ellipsoids[2 * k + 1])
-            for k in range(2 * robot.horizon)
-        ]
+        control, velocities, positions = self.formulation.plan(
+            x, robot_position, robot_velocity, self.spec.robot
+        )
+        ellipsoids = self._ellipsoids_at(x, parameters)
         return PlanResult(
             feasible=not violated,
             solver_status=str(stats.get("return_status", "unknown")),
@@ -849,12 +1164,20 @@ class Planner:
             control=control,
             robot_velocity=np.array(velocities),
             robot_position=np.array(positions),
-            position_ellipsoids=tuple(pairs[: robot.horizon]),
-            velocity_ellipsoids=tuple(pairs[robot.horizon :]),
+            position_ellipsoids=ellipsoids[:horizon],
+            velocity_ellipsoids=ellipsoids[horizon:],
             violated=violated,
             max_violation=max_violation,
             objective=float(self._objective_function(x, parameters)),
             compiled=self.compiled,
+        )
+
+    def _ellipsoids_at(self, x: np.ndarray, parameters: ca.DM) -> tuple[Ellipsoid, ...]:
+        """``E_p^1..E_p^T, E_v^1..E_v^T`` at ``x``, numbers."""
+        values = [np.asarray(v, dtype=float) for v in self._ellipsoid_function(x, parameters)]
+        return tuple(
+            Ellipsoid(centre=values[2 * k].ravel(), shape=values[2 * k + 1])
+            for k in range(len(values) // 2)
         )
 
     def violations_at(
@@ -878,17 +1201,14 @@ class Planner:
     def _violations(self, x: np.ndarray, parameters: ca.DM) -> tuple[tuple[str, ...], float]:
         """Re-evaluate every named constraint (S6.1) at ``x``; the names of those off by > tol.
 
-        In the original formulation the control bounds are rows of the NLP already."""
+        The control bounds that are no rows (:meth:`NlpFormulation.control_bound_excess`) are
+        checked too."""
         tol = self.spec.solver.feasibility_tol
         g = np.asarray(self._g_function(x, parameters), dtype=float).ravel()
         excess = np.maximum(self._lbg - g, g - self._ubg)
         excess = np.where(np.isnan(g), np.inf, excess)
         names = [n for n, e in zip(self.constraint_names, excess, strict=True) if e > tol]
-        if self.spec.nlp_form == "original":
-            return tuple(names), max(float(np.max(excess, initial=0.0)), 0.0)
-        bound = self.spec.robot.control_bound
-        control = x * bound
-        bound_excess = np.maximum(-bound - control, control - bound)
+        bound_excess = self.formulation.control_bound_excess(x, self.spec.robot)
         for t, e in enumerate(bound_excess):
             if e > tol:
                 names.append(f"control[t={t // DIM + 1},{'xy'[t % DIM]}]")
