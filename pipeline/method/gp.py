@@ -363,53 +363,65 @@ def fit_hyperparameters(
     """
     z, y = _check_data(inputs, targets)
     n_in = z.shape[1]
-    n_out = y.shape[1]
     squared_differences = _squared_differences(z)
-    start = np.log(
-        _parameter_vector(
-            initial_signal_variance, initial_lengthscale, initial_noise_variance, n_in
-        )
-    )
+    initial = (initial_signal_variance, initial_lengthscale, initial_noise_variance)
+    start = np.log(_parameter_vector(*initial, n_in))
     bounds = None if log_parameter_bounds is None else [log_parameter_bounds] * (n_in + 2)
-    optimum = np.empty((n_out, n_in + 2))
-
-    def objective(log_parameters: FloatArray, target: FloatArray) -> tuple[float, FloatArray]:
-        # A trial point so far out that exp() overflows, or where K + sn^2 I cannot be
-        # factorised, is treated like a failed factorisation: large value, zero gradient.
-        try:
-            with np.errstate(over="ignore", invalid="ignore"):
-                value, gradient = negative_log_marginal_likelihood(
-                    log_parameters, squared_differences, target
-                )
-        except (np.linalg.LinAlgError, OverflowError):
-            return FAILED_FACTORISATION_PENALTY, np.zeros_like(log_parameters)
-        if not (math.isfinite(value) and np.all(np.isfinite(gradient))):
-            return FAILED_FACTORISATION_PENALTY, np.zeros_like(log_parameters)
-        return value, gradient
-
-    for j in range(n_out):
-        result = scipy.optimize.minimize(
-            objective,
-            start,
-            args=(y[:, j],),
-            jac=True,
-            method="L-BFGS-B",
-            bounds=bounds,
-            options={
-                "maxiter": max_iterations,
-                "gtol": gradient_tolerance,
-                "ftol": function_tolerance,
-            },
-        )
-        if not result.success:
-            warnings.warn(
-                f"GP hyper-parameter fit of output {j} did not converge: {result.message}",
-                RuntimeWarning,
-                stacklevel=2,
-            )
-        optimum[j] = result.x
+    options = {"maxiter": max_iterations, "gtol": gradient_tolerance, "ftol": function_tolerance}
+    optimum = np.empty((y.shape[1], n_in + 2))
+    for j in range(y.shape[1]):
+        optimum[j] = _fit_output(j, start, squared_differences, y[:, j], bounds, options)
     parameters = np.exp(optimum)
     return _hyperparameters(parameters, noise_jitter)
+
+
+def _guarded_objective(
+    log_parameters: FloatArray, squared_differences: FloatArray, target: FloatArray
+) -> tuple[float, FloatArray]:
+    """:func:`negative_log_marginal_likelihood` for L-BFGS-B, a failure as a large value.
+
+    A trial point so far out that ``exp()`` overflows, or where ``K + sn^2 I`` cannot be
+    factorised, is treated like a failed factorisation: :data:`FAILED_FACTORISATION_PENALTY`
+    and a zero gradient.
+    """
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            value, gradient = negative_log_marginal_likelihood(
+                log_parameters, squared_differences, target
+            )
+    except (np.linalg.LinAlgError, OverflowError):
+        return FAILED_FACTORISATION_PENALTY, np.zeros_like(log_parameters)
+    if not (math.isfinite(value) and np.all(np.isfinite(gradient))):
+        return FAILED_FACTORISATION_PENALTY, np.zeros_like(log_parameters)
+    return value, gradient
+
+
+def _fit_output(
+    j: int,
+    start: FloatArray,
+    squared_differences: FloatArray,
+    target: FloatArray,
+    bounds: list[tuple[float, float]] | None,
+    options: dict[str, float],
+) -> FloatArray:
+    """L-BFGS-B over output ``j``'s log-parameters from ``start`` (S3); warns if it did not
+    converge (on behalf of :func:`fit_hyperparameters`'s caller)."""
+    result = scipy.optimize.minimize(
+        _guarded_objective,
+        start,
+        args=(squared_differences, target),
+        jac=True,
+        method="L-BFGS-B",
+        bounds=bounds,
+        options=dict(options),
+    )
+    if not result.success:
+        warnings.warn(
+            f"GP hyper-parameter fit of output {j} did not converge: {result.message}",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+    return np.asarray(result.x, dtype=np.float64)
 
 
 # ------------------------------------------------------------------ the original's GPy fit

@@ -241,22 +241,7 @@ class CasadiGP:
         -------
         CasadiGPPrediction
         """
-        if not isinstance(parameters, (ca.SX, ca.MX)):
-            raise TypeError(f"parameters must be casadi SX or MX, got {type(parameters).__name__}")
-        matrix_type = ca.SX if isinstance(parameters, ca.SX) else ca.MX
-        if isinstance(z, (ca.SX, ca.MX)):
-            if type(z) is not type(parameters):
-                raise TypeError(
-                    f"z ({type(z).__name__}) and parameters ({type(parameters).__name__}) "
-                    "must be the same CasADi type"
-                )
-            point = cast(Symbolic, z)
-        else:
-            point = cast(Symbolic, matrix_type(ca.DM(np.asarray(z, dtype=np.float64))))
-        if parameters.shape != (self.n_parameters, 1):
-            raise ValueError(f"parameters must be ({self.n_parameters}, 1), got {parameters.shape}")
-        if point.shape != (self.n_in, 1):
-            raise ValueError(f"z must be ({self.n_in}, 1), got {point.shape}")
+        point, matrix_type = self._checked_input(parameters, z)
         m = self.max_points
         mask = self._slice(parameters, "mask")
         inputs = ca.reshape(self._slice(parameters, "inputs"), m, self.n_in)
@@ -273,12 +258,7 @@ class CasadiGP:
             kernel = mask * signal_variance[j] * ca.exp(-0.5 * ca.mtimes(squared, inverse_squared))
             alpha = self._slice(parameters, f"alpha_{j}")
             means.append(ca.dot(kernel, alpha))
-            factor = matrix_type(self._lower, self._slice(parameters, f"inverse_cholesky_{j}"))
-            whitened = ca.mtimes(factor, kernel)
-            variance = ca.fmax(signal_variance[j] - ca.sumsqr(whitened), self.variance_floor)
-            if predictive:
-                variance = variance + self._slice(parameters, "noise_variance")[j]
-            stds.append(ca.sqrt(variance))
+            stds.append(self._std(j, parameters, kernel, signal_variance, matrix_type, predictive))
             # d mu_j / d z_d = -sum_i alpha_i k_i (z_d - z_{i,d}) / l_d^2
             weighted = kernel * alpha  # (M, 1)
             gradient = -ca.mtimes(differences.T, weighted) * inverse_squared  # (n_in, 1)
@@ -288,6 +268,45 @@ class CasadiGP:
             std=ca.vertcat(*stds),
             mean_jacobian_position=ca.vertcat(*jacobian_rows),
         )
+
+    def _checked_input(
+        self, parameters: Symbolic, z: Symbolic | ArrayLike
+    ) -> tuple[Symbolic, type]:
+        """``z`` as a column of the parameters' CasADi type, and that type; both checked."""
+        if not isinstance(parameters, (ca.SX, ca.MX)):
+            raise TypeError(f"parameters must be casadi SX or MX, got {type(parameters).__name__}")
+        matrix_type = ca.SX if isinstance(parameters, ca.SX) else ca.MX
+        if isinstance(z, (ca.SX, ca.MX)):
+            if type(z) is not type(parameters):
+                raise TypeError(
+                    f"z ({type(z).__name__}) and parameters ({type(parameters).__name__}) "
+                    "must be the same CasADi type"
+                )
+            point = cast(Symbolic, z)
+        else:
+            point = cast(Symbolic, matrix_type(ca.DM(np.asarray(z, dtype=np.float64))))
+        if parameters.shape != (self.n_parameters, 1):
+            raise ValueError(f"parameters must be ({self.n_parameters}, 1), got {parameters.shape}")
+        if point.shape != (self.n_in, 1):
+            raise ValueError(f"z must be ({self.n_in}, 1), got {point.shape}")
+        return point, matrix_type
+
+    def _std(
+        self,
+        j: int,
+        parameters: Symbolic,
+        kernel: Symbolic,
+        signal_variance: Symbolic,
+        matrix_type: type,
+        predictive: bool,
+    ) -> Symbolic:
+        """Output ``j``'s latent ``sigma_j(z)`` (``predictive``: with the noise variance)."""
+        factor = matrix_type(self._lower, self._slice(parameters, f"inverse_cholesky_{j}"))
+        whitened = ca.mtimes(factor, kernel)
+        variance = ca.fmax(signal_variance[j] - ca.sumsqr(whitened), self.variance_floor)
+        if predictive:
+            variance = variance + self._slice(parameters, "noise_variance")[j]
+        return ca.sqrt(variance)
 
     @property
     def function(self) -> ca.Function:
