@@ -294,21 +294,10 @@ class FunctionLibrary:
                         "NLP stays interpreted (slower, same results)"
                     )
                 return True
-            command = [
-                sys.executable,
-                "-m",
-                "pipeline.method.codegen",
-                "compile",
-                str(source),
-                str(self.path),
-                f"--compiler={self.options.compiler}",
-                *[f"--flag={flag}" for flag in self.options.flags],
-                f"--log={log_path}",
-            ]
             # Detached: it outlives a short run; both locks go with it (inherited fds).
             assert slot is not None
             self.background = subprocess.Popen(
-                command,
+                self._background_command(source, log_path),
                 stdin=subprocess.DEVNULL,
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.DEVNULL,
@@ -320,6 +309,21 @@ class FunctionLibrary:
             os.close(lock)
             if slot is not None:
                 os.close(slot)
+
+    def _background_command(self, source: Path, log_path: Path) -> list[str]:
+        """The command line of a background build of ``source`` (``python -m ... compile``)."""
+        assert self.path is not None
+        return [
+            sys.executable,
+            "-m",
+            "pipeline.method.codegen",
+            "compile",
+            str(source),
+            str(self.path),
+            f"--compiler={self.options.compiler}",
+            *[f"--flag={flag}" for flag in self.options.flags],
+            f"--log={log_path}",
+        ]
 
     def building(self) -> int | None:
         """The pid of the background compiler this process started, while it still runs."""
