@@ -7,7 +7,11 @@ original it comes from). Every switch is one named key, usable alone on the comm
 (``fidelity.robot_execution=original``), so that the ablation can flip one at a time.
 
 This module holds only the switches' schema and the small pieces of logic that belong to no
-other module (the original's robot execution). Each switch is applied where its mechanism lives:
+other module (the original's robot execution). The allowed values of a switch that the method
+implements as variants chosen by name are the method's own declarations (the names of
+:data:`pipeline.method.ellipsoids.RADII`, :data:`pipeline.method.ellipsoids.MINKOWSKI_SUMS`,
+:data:`pipeline.method.planner.SURROGATE_ROWS`, :data:`pipeline.method.planner.NLP_FORMULATIONS`),
+so each value is written once. Each switch is applied where its mechanism lives:
 the world (:mod:`envs2d.world`), the dataset (:mod:`envs2d.dataset`), the GP
 (:mod:`pipeline.method.gp`),
 the reachability (:mod:`pipeline.method.ellipsoids`), the safety constraints
@@ -22,18 +26,29 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
+from pipeline.method.ellipsoids import MINKOWSKI_FORMS, RADIUS_METHODS
+from pipeline.method.planner import NLP_FORMS, SURROGATE_FORMS
+
+
+def _two_way(values: tuple[str, ...]) -> tuple[str, str]:
+    """A method's declared variants as a switch's ``(corrected, original)``: the method declares
+    its default first and the original's second."""
+    corrected, original = values
+    return corrected, original
+
+
 #: The allowed values of each two-way switch: (corrected, original).
 CHOICES: dict[str, tuple[str, str]] = {
     "human_plan": ("world", "original"),
     "dataset_rule": ("fixed", "original"),
     "robot_execution": ("planned", "original"),
     "infeasible_fallback": ("stop", "infeasible_control"),
-    "radius": ("exact", "power_iteration"),
-    "minkowski_sum": ("guarded", "original"),
+    "radius": _two_way(RADIUS_METHODS),
+    "minkowski_sum": _two_way(MINKOWSKI_FORMS),
     "gp_fit": ("ours", "gpy"),
     "gp_jitter": ("single", "original"),
-    "surrogate": ("rescaled", "original"),
-    "nlp_formulation": ("reduced", "original"),
+    "surrogate": _two_way(SURROGATE_FORMS),
+    "nlp_formulation": _two_way(NLP_FORMS),
     "ca_constraint": ("exact", "original"),
     "ipopt_options": ("spec", "original"),
     "collision_judging": ("substeps", "original"),
