@@ -56,6 +56,7 @@ from pipeline.campaign.runner import (  # noqa: E402
     run_single,
     trial_line,
 )
+from pipeline.loop.context import TrialContext  # noqa: E402
 from pipeline.settings.config import (  # noqa: E402
     TrialSettings,
     blame,
@@ -66,6 +67,10 @@ from pipeline.settings.config import (  # noqa: E402
 
 log = logging.getLogger(__name__)
 
+#: The built planners and initial models of every job this process runs. A launcher's worker
+#: process runs many jobs (one chunk of trials each); it builds each planner once (S6.1) and
+#: keeps the last initial models (:class:`pipeline.loop.context.TrialContext`).
+WORKER_CONTEXT = TrialContext()
 
 #: Refusals before anything runs: one ``error:`` line and exit status 2, never a traceback.
 REFUSALS: tuple[type[BaseException], ...] = (
@@ -160,7 +165,7 @@ def main(cfg: DictConfig) -> dict[str, Any]:
         skip_done = bool(OmegaConf.select(hydra_node, "sweeper.skip_done", default=True))
         overwrite = bool(OmegaConf.select(hydra_node, "sweeper.overwrite", default=False))
     if chunks.CHUNK_KEY in cfg:
-        return run_chunk(Path(str(cfg[chunks.CHUNK_KEY])), skip_done)
+        return run_chunk(Path(str(cfg[chunks.CHUNK_KEY])), skip_done, WORKER_CONTEXT)
     try:
         settings = settings_from_hydra(cfg)
     except ConfigError as error:
@@ -178,7 +183,7 @@ def main(cfg: DictConfig) -> dict[str, Any]:
             print(f"error: {error}", file=sys.stderr, flush=True)
             raise SystemExit(EXIT_CONFIG) from None
     else:
-        result = run_one(settings, skip_done)
+        result = run_one(settings, skip_done, WORKER_CONTEXT)
     log.info("%s", result)
     if _single_run():
         print(trial_line(result), flush=True)

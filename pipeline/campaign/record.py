@@ -21,6 +21,7 @@ from typing import Any
 
 import records
 from pipeline.campaign.provenance import code_version, environment_info, utc_now
+from pipeline.loop.context import TrialContext
 from pipeline.loop.seeds import trial_seed
 from pipeline.loop.trial import TrialOutcome, run_trial
 from pipeline.settings.config import TrialSettings
@@ -152,8 +153,15 @@ def strip_volatile(obj: Any) -> Any:
     return obj
 
 
-def execute(settings: TrialSettings) -> records.TrialRecord:
+def execute(settings: TrialSettings, context: TrialContext | None = None) -> records.TrialRecord:
     """Run and write one trial; a trial that raises is written as ``failed``, never lost.
+
+    Parameters
+    ----------
+    settings : TrialSettings
+        The trial.
+    context : TrialContext, optional
+        The built planners and initial models it shares with other trials (default: none).
 
     Returns
     -------
@@ -162,7 +170,7 @@ def execute(settings: TrialSettings) -> records.TrialRecord:
     """
     started_at, started = records.utc_now(), time.perf_counter()
     try:
-        outcome = run_trial(settings)
+        outcome = run_trial(settings, context=context)
     except Exception as error:  # a failing trial is recorded, the sweep goes on (S9)
         record = failed_record(settings, error, started_at, time.perf_counter() - started)
         write_trial(settings, record)

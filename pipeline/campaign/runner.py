@@ -20,6 +20,7 @@ from pipeline.campaign import chunks, lock
 from pipeline.campaign import record as rec
 from pipeline.campaign.provenance import utc_now
 from pipeline.campaign.record import execute
+from pipeline.loop.context import TrialContext
 from pipeline.settings.config import TrialSettings, build_settings
 
 log = logging.getLogger(__name__)
@@ -51,8 +52,14 @@ def overwrite_problem(settings: TrialSettings, found: records.TrialCheck) -> str
     return f"{record.key}: its ok record was computed with another config: {what}"
 
 
-def run_one(settings: TrialSettings, skip_done: bool = True) -> dict[str, Any]:
-    """Run a trial unless an ``ok`` record of the same config exists (and ``skip_done``)."""
+def run_one(
+    settings: TrialSettings, skip_done: bool = True, context: TrialContext | None = None
+) -> dict[str, Any]:
+    """Run a trial unless an ``ok`` record of the same config exists (and ``skip_done``).
+
+    ``context`` holds the planners and initial models the trial shares with the other trials
+    of its owner (:class:`pipeline.loop.context.TrialContext`; default: a fresh one).
+    """
     directory = rec.trial_dir(settings)
     if skip_done:
         found = records.check_trial(directory, settings.key)
@@ -61,7 +68,7 @@ def run_one(settings: TrialSettings, skip_done: bool = True) -> dict[str, Any]:
     started_at, started = utc_now(), time.perf_counter()
     try:
         with rec.running(settings):
-            record = execute(settings)
+            record = execute(settings, context)
     except OSError as error:  # its folder cannot be written: this trial fails, not the sweep
         return write_failure(settings, error, started_at, time.perf_counter() - started)
     out: dict[str, Any] = {"status": record.status, "dir": str(directory)}
@@ -187,9 +194,17 @@ def interpreted_text(nlp: Mapping[str, Any] | None) -> str:
     return f" (NLP interpreted in {nlp['interpreted_steps']} of {total} solves{reason})"
 
 
-def run_chunk(path: Path, skip_done: bool = True) -> dict[str, Any]:
-    """Run every trial of a chunk file in order; one result per trial (``trials``)."""
+def run_chunk(
+    path: Path, skip_done: bool = True, context: TrialContext | None = None
+) -> dict[str, Any]:
+    """Run every trial of a chunk file in order; one result per trial (``trials``).
+
+    The trials share one :class:`pipeline.loop.context.TrialContext` (``context``, or a new one
+    for this chunk): the planners of a unit get one initial model, and each planner is built
+    once.
+    """
+    shared = TrialContext() if context is None else context
     results = []
     for config, sources in chunks.read_chunk(path):
-        results.append(run_one(build_settings(config, sources), skip_done))
+        results.append(run_one(build_settings(config, sources), skip_done, shared))
     return {"status": "chunk", "trials": results}

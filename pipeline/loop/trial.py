@@ -9,34 +9,22 @@ failing trial still leaves a ``failed`` record: :func:`pipeline.campaign.record.
 from __future__ import annotations
 
 import dataclasses
-import functools
 import hashlib
 import time
-from collections import OrderedDict
 from dataclasses import dataclass
-from typing import Any, NamedTuple
+from typing import Any
 
 import numpy as np
 
 import records
-from envs2d.dataset import InitialDataset, initial_dataset
-from envs2d.grid import Grid
-from envs2d.mdp import Policy, solve_policy
 from envs2d.world import StepTrajectory, World
+from pipeline.loop.context import TrialContext
 from pipeline.loop.execution import original_robot_step
 from pipeline.loop.seeds import trial_generators, trial_seed
-from pipeline.method.codegen import CodegenOptions
 from pipeline.method.ellipsoids import Ellipsoid, contains
-from pipeline.method.gp import (
-    GPY_INFERENCE_JITTER,
-    GPHyperparameters,
-    GPPosterior,
-    PosteriorJitter,
-    fit_hyperparameters,
-    fit_hyperparameters_gpy,
-)
+from pipeline.method.gp import GPY_INFERENCE_JITTER, GPPosterior, PosteriorJitter
 from pipeline.method.metrics import judge_step, judge_step_original
-from pipeline.method.planner import Planner, PlannerSpec, RecedingHorizon, rollout
+from pipeline.method.planner import Planner, RecedingHorizon, rollout
 from pipeline.settings.config import TrialSettings
 
 #: Trajectory arrays written per trial, each ``(n_steps, S + 1, 2)``.
@@ -60,112 +48,12 @@ class TrialOutcome:
     """How the NLP was evaluated, step by step (speed only)."""
 
 
-#: Built planners of this process, by the text of their spec (specs hold dicts: unhashable).
-_PLANNERS: dict[str, Planner] = {}
-
-
-def planner_for(spec: PlannerSpec, codegen: CodegenOptions | None = None) -> Planner:
-    """The process-wide planner of ``spec``, built on first use (S6.1: build once, reuse)."""
-    key = repr((spec, codegen))
-    if key not in _PLANNERS:
-        _PLANNERS[key] = Planner(spec, codegen)
-    return _PLANNERS[key]
-
-
-def built_planners() -> list[Planner]:
-    """The planners this process has built so far (for the benchmark's build times)."""
-    return [_PLANNERS[k] for k in sorted(_PLANNERS)]
-
-
-@functools.lru_cache(maxsize=32)
-def _policy(environment: Any, grid: Grid, mdp: Any) -> Policy:
-    return solve_policy(grid, environment, mdp)
-
-
 def _array(x: Any) -> np.ndarray:
     return np.array(x, dtype=float)
 
 
 def _ellipsoids(found: tuple[Ellipsoid, ...]) -> tuple[records.Ellipsoid, ...]:
     return tuple(records.Ellipsoid(centre=_array(e.centre), shape=_array(e.shape)) for e in found)
-
-
-class InitialModel(NamedTuple):
-    """The initial dataset (S2.5) and the GP hyper-parameters fitted on it (S3)."""
-
-    data: InitialDataset
-    hyperparameters: GPHyperparameters
-
-
-#: Initial models of this process, newest last (:func:`initial_model`).
-_INITIAL_MODELS: OrderedDict[str, InitialModel] = OrderedDict()
-#: Initial models kept: a chunk runs the planners of one trial back to back.
-INITIAL_MODELS_KEPT = 8
-#: Config blocks that cannot change the initial dataset or the GP fit: the planner's own.
-PLANNER_BLOCKS = frozenset({"planner"})
-
-
-def initial_model_key(settings: TrialSettings) -> str:
-    """What the initial model of a trial depends on: its config without the planner block.
-
-    The dataset and the fit depend on the environment, behaviour, world, dataset and GP
-    settings, the base seed and the trial index, never on the planner (S1.5). The key is the
-    hash of the whole config minus the planner block (and bookkeeping), a superset of those
-    inputs: no input, present or added later, can be left out of it.
-    """
-    return records.config_hash(
-        {k: v for k, v in settings.config.items() if k not in PLANNER_BLOCKS}
-    )
-
-
-def compute_initial_model(settings: TrialSettings) -> InitialModel:
-    """Collect the initial dataset (S2.5) and fit the GP on it (S3), from the trial's seed."""
-    key = settings.key
-    generators = trial_generators(trial_seed(settings.base_seed, key.env, key.human, key.trial))
-    world_params = settings.world
-    data = initial_dataset(
-        settings.environment,
-        settings.behaviour,
-        generators.dataset,
-        settings.dataset,
-        world_params,
-        _policy(settings.environment, Grid(world_params.grid), world_params.mdp),
-    )
-    gp_settings = settings.gp
-    fit = (
-        fit_hyperparameters_gpy if settings.fidelity.is_original("gp_fit") else fit_hyperparameters
-    )
-    hyperparameters = fit(
-        data.inputs,
-        data.outputs,
-        initial_signal_variance=gp_settings.initial_signal_variance,
-        initial_lengthscale=gp_settings.initial_lengthscale,
-        initial_noise_variance=gp_settings.initial_noise_variance,
-        noise_jitter=gp_settings.noise_jitter,
-    )
-    fitted = [getattr(hyperparameters, f.name) for f in dataclasses.fields(hyperparameters)]
-    for array in (data.inputs, data.outputs, *fitted):
-        array.setflags(write=False)  # shared between trials: never modified in place
-    return InitialModel(data, hyperparameters)
-
-
-def initial_model(settings: TrialSettings) -> InitialModel:
-    """The trial's initial model, computed once per process per :func:`initial_model_key`.
-
-    The three planners of one (env, behaviour, trial) get the same dataset and fit (S1.5), so
-    the second and third reuse the first's instead of collecting and fitting again; the result
-    is identical to :func:`compute_initial_model` (tests/pipeline/test_trial.py).
-    """
-    key = initial_model_key(settings)
-    model = _INITIAL_MODELS.get(key)
-    if model is None:
-        model = compute_initial_model(settings)
-        _INITIAL_MODELS[key] = model
-        while len(_INITIAL_MODELS) > INITIAL_MODELS_KEPT:
-            _INITIAL_MODELS.popitem(last=False)
-    else:
-        _INITIAL_MODELS.move_to_end(key)
-    return model
 
 
 def _planned_displacement(trajectory: StepTrajectory) -> np.ndarray:
@@ -183,7 +71,9 @@ def dataset_digest(inputs: np.ndarray, outputs: np.ndarray) -> str:
     return digest.hexdigest()
 
 
-def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialOutcome:
+def run_trial(
+    settings: TrialSettings, planner: Planner | None = None, context: TrialContext | None = None
+) -> TrialOutcome:
     """Run one trial end to end (S7) and summarise it (S8).
 
     Parameters
@@ -191,9 +81,11 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
     settings : TrialSettings
         Validated settings (:func:`pipeline.settings.config.build_settings`).
     planner : Planner, optional
-        A built planner to use for every step. By default the process-wide planner of
+        A built planner to use for every step. By default the context's planner of
         ``settings.planner`` whose GP buffer is the smallest that holds the current data
         (``gp.buffer_sizes``).
+    context : TrialContext, optional
+        The built planners and initial models to use and add to (default: a fresh one).
 
     Returns
     -------
@@ -204,12 +96,12 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
     seed = trial_seed(settings.base_seed, key.env, key.human, key.trial)
     generators = trial_generators(seed)
     world_params = settings.world
-    grid = Grid(world_params.grid)
-    policy = _policy(settings.environment, grid, world_params.mdp)
+    context = TrialContext() if context is None else context
+    policy = context.policy(settings)
 
     # S7.1: initial dataset with the robot parked (S2.5), GP fitted once (S3); shared by the
-    # planners of this (env, behaviour, trial) when they run in the same process.
-    data, hyperparameters = initial_model(settings)
+    # planners of this (env, behaviour, trial) when they run with the same context.
+    data, hyperparameters = context.initial_model(settings)
     gp_settings = settings.gp
     fidelity = settings.fidelity
     jitter = (
@@ -252,7 +144,7 @@ def run_trial(settings: TrialSettings, planner: Planner | None = None) -> TrialO
         step_planner = (
             planner
             if planner is not None
-            else planner_for(
+            else context.planner_for(
                 dataclasses.replace(
                     settings.planner, gp_max_points=gp_settings.buffer_size(posterior.n_points)
                 ),

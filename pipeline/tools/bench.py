@@ -34,7 +34,8 @@ import numpy as np  # noqa: E402
 
 from pipeline.campaign.progress import progress_text  # noqa: E402
 from pipeline.campaign.provenance import environment_info  # noqa: E402
-from pipeline.loop import trial as trial_module  # noqa: E402
+from pipeline.loop.context import TrialContext  # noqa: E402
+from pipeline.loop.trial import run_trial  # noqa: E402
 from pipeline.method.codegen import compile_all  # noqa: E402
 from pipeline.settings.compose import PLANNERS, compose_settings  # noqa: E402
 from pipeline.settings.config import build_settings  # noqa: E402
@@ -91,6 +92,7 @@ def main(argv: list[str] | None = None) -> None:
     first_solve: dict[str, float] = {}
     trial_walls: list[float] = []
     n_itr: dict[str, list[int]] = defaultdict(list)
+    context = TrialContext()  # the planners and initial models of every trial of the benchmark
     started = time.perf_counter()
     total = len(CONDITIONS) * len(PLANNERS) * args.trials
     print(
@@ -107,7 +109,7 @@ def main(argv: list[str] | None = None) -> None:
             for trial in range(args.trials):
                 settings = build_settings({**group.config, "trial": trial})
                 tic = time.perf_counter()
-                outcome = trial_module.run_trial(settings)
+                outcome = run_trial(settings, context=context)
                 trial_walls.append(time.perf_counter() - tic)
                 n_itr[planner].append(outcome.summary.n_itr)
                 print(
@@ -138,7 +140,7 @@ def main(argv: list[str] | None = None) -> None:
     else:
         print("NLP libraries: none (codegen off or no C compiler): every NLP is interpreted")
     print("NLP build time per planner and GP buffer size (graph, solver, library load):")
-    for built in trial_module.built_planners():
+    for built in context.built_planners():
         spec = built.spec
         name = f"{spec.safety} {spec.safety_params.omega_max if spec.safety == 'casi' else ''}"
         how = "compiled" if built.compiled else "interpreted"

@@ -24,6 +24,7 @@ from envs2d.grid import Grid
 from envs2d.mdp import solve_policy
 from pipeline.campaign import record as rec
 from pipeline.campaign.status import sweep_status
+from pipeline.loop.context import TrialContext
 from pipeline.loop.seeds import trial_generators, trial_seed
 from pipeline.loop.trial import run_trial
 from pipeline.settings.config import TrialSettings, build_settings
@@ -330,9 +331,10 @@ def _comparable(record: dict[str, Any]) -> Any:
 def test_no_state_leaks_between_trials_of_one_process(tmp_path: Path) -> None:
     a = _compose_settings("planner=casi_06", "trial=0", f"results_dir={tmp_path}")
     b = _compose_settings("planner=ca", "trial=1", "human=to_robot", f"results_dir={tmp_path}")
-    first = run_trial(a)
-    run_trial(b)
-    again = run_trial(a)
+    context = TrialContext()  # as a worker's: planners and initial models shared
+    first = run_trial(a, context=context)
+    run_trial(b, context=context)
+    again = run_trial(a, context=context)
     assert _comparable(rec.ok_record(a, first).to_json()) == _comparable(
         rec.ok_record(a, again).to_json()
     )

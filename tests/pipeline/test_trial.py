@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from collections import OrderedDict
 from collections.abc import Callable
 
 import numpy as np
@@ -12,7 +11,9 @@ import pytest
 import records
 from pipeline.campaign import record as rec
 from pipeline.campaign.record import execute
-from pipeline.loop import trial
+from pipeline.loop import context as context_module
+from pipeline.loop.context import TrialContext
+from pipeline.loop.initial import compute_initial_model, initial_model_key
 from pipeline.loop.trial import TrialOutcome, run_trial
 from pipeline.method.metrics import judge_step
 from pipeline.method.safety import SafetyParams
@@ -164,28 +165,23 @@ def test_planners_share_seed_and_initial_data(settings_for: SettingsFor) -> None
     assert other.gp.dataset_sha256 != outcomes[0].gp.dataset_sha256
 
 
-@pytest.fixture
-def no_shared_models(monkeypatch: pytest.MonkeyPatch) -> None:
-    """No initial model cached by an earlier test of this process."""
-    monkeypatch.setattr("pipeline.loop.trial._INITIAL_MODELS", OrderedDict())
-
-
-@pytest.mark.usefixtures("no_shared_models")
 def test_initial_model_is_shared_by_the_planners_and_identical(settings_for: SettingsFor) -> None:
     """S1.5: one dataset and fit per (env, behaviour, trial), identical to a recomputation."""
     ca, casi = (
         settings_for(f"planner={p}", "human=away_robot", "trial=4") for p in ("ca", "casi_03")
     )
-    first = trial.initial_model(ca)
-    assert trial.initial_model(casi) is first
-    fresh = trial.compute_initial_model(casi)
+    context = TrialContext()
+    first = context.initial_model(ca)
+    assert context.initial_model(casi) is first
+    assert TrialContext().initial_model(casi) is not first  # each context has its own
+    fresh = compute_initial_model(casi)
     for cached, computed in zip(first.data, fresh.data, strict=True):
         np.testing.assert_array_equal(cached, computed)
     assert first.hyperparameters.to_dict() == fresh.hyperparameters.to_dict()
     assert not first.data.inputs.flags.writeable  # shared: nobody may modify it in place
     # Anything else that differs gives another model: trial, behaviour, a world or GP setting.
     keys = {
-        trial.initial_model_key(settings_for(*overrides))
+        initial_model_key(settings_for(*overrides))
         for overrides in (
             ("planner=ca", "human=away_robot", "trial=4"),
             ("planner=ca", "human=away_robot", "trial=5"),
@@ -198,15 +194,31 @@ def test_initial_model_is_shared_by_the_planners_and_identical(settings_for: Set
     assert len(keys) == 6
 
 
-@pytest.mark.usefixtures("no_shared_models")
-def test_trial_with_a_shared_initial_model_equals_a_fresh_one(settings_for: SettingsFor) -> None:
+def test_context_keeps_a_bounded_number_of_initial_models(
+    settings_for: SettingsFor, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """A context keeps the last INITIAL_MODELS_KEPT initial models, the least recent dropped."""
+    monkeypatch.setattr(context_module, "INITIAL_MODELS_KEPT", 2)
+    monkeypatch.setattr(context_module, "compute_initial_model", lambda settings, policy: object())
+    context = TrialContext()
+    a, b, c = (settings_for("planner=ca", f"trial={t}") for t in (1, 2, 3))
+    first = context.initial_model(a)
+    context.initial_model(b)
+    assert context.initial_model(a) is first  # a is now the most recent
+    context.initial_model(c)  # drops b
+    assert context.n_initial_models == 2
+    assert context.initial_model(a) is first
+
+
+def test_trial_with_a_shared_context_equals_a_fresh_one(settings_for: SettingsFor) -> None:
+    """Sharing a context (its planners and the initial model) changes no number."""
     ca, casi = (
         settings_for(f"planner={p}", "trial=7", "loop.max_steps=4") for p in ("ca", "casi_06")
     )
-    run_trial(ca)
-    shared = run_trial(casi)  # reuses the dataset and fit of the CA trial
-    trial._INITIAL_MODELS.clear()
-    fresh = run_trial(casi)
+    context = TrialContext()
+    run_trial(ca, context=context)
+    shared = run_trial(casi, context=context)  # reuses the dataset and fit of the CA trial
+    fresh = run_trial(casi)  # a fresh context
     assert rec.strip_volatile(rec.ok_record(casi, shared).to_json()) == rec.strip_volatile(
         rec.ok_record(casi, fresh).to_json()
     )
@@ -234,14 +246,13 @@ def test_record_on_disk_is_strict_json_with_trajectory(settings_for: SettingsFor
     assert not [p for p in directory.iterdir() if p.name.endswith(".tmp")]
 
 
-@pytest.mark.usefixtures("no_shared_models")
 def test_failing_trial_leaves_failed_record(
     settings_for: SettingsFor, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     def explode(*args: object, **kwargs: object) -> None:
         raise RuntimeError("planner exploded on purpose")
 
-    monkeypatch.setattr("pipeline.loop.trial.initial_dataset", explode)
+    monkeypatch.setattr("pipeline.loop.initial.initial_dataset", explode)
     settings = settings_for("trial=2")
     record = execute(settings)
     assert record.status == "failed"
