@@ -1,9 +1,8 @@
 """Benchmark of the planner and of whole trials, on real trials (``make bench``).
 
 Runs real trials (:func:`pipeline.loop.trial.run_trial`, the same code a sweep runs) of every
-planner
-over a spread of environments, behaviours and trial indices in THIS process, as a sweep worker
-would, and prints:
+planner over a spread of environments, behaviours and trial indices in THIS process, with one
+:class:`~pipeline.loop.context.TrialContext`, as a sweep worker would, and prints:
 
 * the compiled NLP libraries (:mod:`pipeline.method.codegen`): compiled first, if not cached, and
   timed apart from everything else (``codegen.mode=off``: all interpreted);
@@ -29,14 +28,15 @@ import resource  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from collections import defaultdict  # noqa: E402
+from dataclasses import dataclass, field  # noqa: E402
 
 import numpy as np  # noqa: E402
 
 from pipeline.campaign.progress import progress_text  # noqa: E402
 from pipeline.campaign.provenance import environment_info  # noqa: E402
 from pipeline.loop.context import TrialContext  # noqa: E402
-from pipeline.loop.trial import run_trial  # noqa: E402
-from pipeline.method.codegen import compile_all  # noqa: E402
+from pipeline.loop.trial import TrialOutcome, run_trial  # noqa: E402
+from pipeline.method.codegen import FunctionLibrary, compile_all  # noqa: E402
 from pipeline.settings.compose import PLANNERS, compose_settings  # noqa: E402
 from pipeline.settings.config import build_settings  # noqa: E402
 from pipeline.tools.nlp_cache import planner_libraries  # noqa: E402
@@ -69,73 +69,93 @@ def _compile_progress(label: str, seconds: float | None) -> None:
         print(f"NLP library {label}: compiled in {seconds:.1f} s", file=sys.stderr, flush=True)
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Run the benchmark and print its figures."""
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--trials", type=int, default=5, help="trial indices per condition")
-    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="compilers at once")
-    parser.add_argument("overrides", nargs="*", help="config overrides, e.g. codegen.mode=off")
-    args = parser.parse_args(argv)
+@dataclass(frozen=True)
+class Compiled:
+    """The compiled NLP libraries of the benchmark's config, compiled first (if not cached)."""
 
-    # Compiled NLP libraries first, timed apart (a no-op when they are cached).
+    libraries: list[tuple[str, FunctionLibrary]]
+    n_compiled: int
+    """Libraries compiled now (the others were cached)."""
+    wall_s: float
+    jobs: int
+    """Compilers at once."""
+
+
+def compile_libraries(overrides: list[str], jobs: int) -> Compiled:
+    """Compile the NLP libraries the trials use, timed apart (a no-op when they are cached)."""
     tic = time.perf_counter()
-    libraries = planner_libraries(args.overrides)
-    compiled = compile_all(libraries, args.jobs, _compile_progress)
-    compile_wall = time.perf_counter() - tic
+    libraries = planner_libraries(overrides)
+    compiled = compile_all(libraries, jobs, _compile_progress)
+    wall = time.perf_counter() - tic
     for _, library in libraries:
         library.release()  # the trials build (and load) their own planners
     n_compiled = sum(seconds is not None for _, seconds in compiled)
+    return Compiled(libraries, n_compiled, wall, jobs)
 
-    plan_times: dict[str, list[float]] = defaultdict(list)
-    iterations: dict[str, list[int]] = defaultdict(list)
-    feasible: dict[str, list[bool]] = defaultdict(list)
-    first_solve: dict[str, float] = {}
-    trial_walls: list[float] = []
-    n_itr: dict[str, list[int]] = defaultdict(list)
-    context = TrialContext()  # the planners and initial models of every trial of the benchmark
-    started = time.perf_counter()
-    total = len(CONDITIONS) * len(PLANNERS) * args.trials
-    print(
-        f"bench: {total} real trials ({len(CONDITIONS)} conditions x {len(PLANNERS)} planners x "
-        f"{args.trials} trials) in this process; progress on stderr, figures at the end",
-        flush=True,
-    )
+
+@dataclass
+class Measurements:
+    """What the benchmark's trials measured, per planner kind and per trial."""
+
+    plan_times: dict[str, list[float]] = field(default_factory=lambda: defaultdict(list))
+    iterations: dict[str, list[int]] = field(default_factory=lambda: defaultdict(list))
+    feasible: dict[str, list[bool]] = field(default_factory=lambda: defaultdict(list))
+    first_solve: dict[str, float] = field(default_factory=dict)
+    """PlanTime of the process's first solve of each planner kind (not in ``plan_times``)."""
+    trial_walls: list[float] = field(default_factory=list)
+    n_itr: dict[str, list[int]] = field(default_factory=lambda: defaultdict(list))
+
+    def add(self, planner: str, outcome: TrialOutcome, wall: float) -> None:
+        """Add one trial of ``planner`` that took ``wall`` seconds."""
+        self.trial_walls.append(wall)
+        self.n_itr[planner].append(outcome.summary.n_itr)
+        for k, step in enumerate(outcome.steps):
+            if planner not in self.first_solve and k == 0:
+                self.first_solve[planner] = step.plan_time
+                continue
+            self.plan_times[planner].append(step.plan_time)
+            self.iterations[planner].append(step.iterations)
+            self.feasible[planner].append(step.plan_status == "feasible")
+
+
+def run_trials(
+    n_trials: int, overrides: list[str], context: TrialContext, started: float
+) -> Measurements:
+    """Run ``n_trials`` trials of every condition and planner in this process, with one
+    context (as a sweep worker does), a progress line per trial on stderr."""
+    measured = Measurements()
+    total = len(CONDITIONS) * len(PLANNERS) * n_trials
     for env, human in CONDITIONS:
         for planner in PLANNERS:
             # One composition per group; the trial index changes nothing else in the config.
             group = compose_settings(
-                [f"env={env}", f"human={human}", f"planner={planner}", *args.overrides]
+                [f"env={env}", f"human={human}", f"planner={planner}", *overrides]
             )
-            for trial in range(args.trials):
+            for trial in range(n_trials):
                 settings = build_settings({**group.config, "trial": trial})
                 tic = time.perf_counter()
                 outcome = run_trial(settings, context=context)
-                trial_walls.append(time.perf_counter() - tic)
-                n_itr[planner].append(outcome.summary.n_itr)
+                measured.add(planner, outcome, time.perf_counter() - tic)
+                elapsed = time.perf_counter() - started
+                done = progress_text(len(measured.trial_walls), total, elapsed)
                 print(
-                    f"  {progress_text(len(trial_walls), total, time.perf_counter() - started)}: "
-                    f"{env} {human} {planner} trial {trial}, {trial_walls[-1]:.1f} s",
+                    f"  {done}: {env} {human} {planner} trial {trial}, "
+                    f"{measured.trial_walls[-1]:.1f} s",
                     file=sys.stderr,
                     flush=True,
                 )
-                for k, step in enumerate(outcome.steps):
-                    if planner not in first_solve and k == 0:
-                        first_solve[planner] = step.plan_time
-                        continue
-                    plan_times[planner].append(step.plan_time)
-                    iterations[planner].append(step.iterations)
-                    feasible[planner].append(step.plan_status == "feasible")
+    return measured
 
-    info = environment_info()
-    print(f"machine: {info['platform']}, {os.cpu_count()} cores, Python {info['python']}")
-    print(f"load average at the end: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
-    wall = time.perf_counter() - started
-    print(f"trials: {len(trial_walls)} ({args.trials} per condition x planner), wall {wall:.1f} s")
+
+def print_libraries(compiled: Compiled, context: TrialContext) -> None:
+    """The NLP libraries and the build time of every planner the trials built."""
+    libraries = compiled.libraries
     available = [lib for _, lib in libraries if lib.available]
     if available:
         print(
-            f"NLP libraries: {len(libraries)}, {n_compiled} compiled now in {compile_wall:.1f} s "
-            f"({args.jobs} at a time), cache {available[0].options.resolved_cache_dir()}"
+            f"NLP libraries: {len(libraries)}, {compiled.n_compiled} compiled now in "
+            f"{compiled.wall_s:.1f} s ({compiled.jobs} at a time), cache "
+            f"{available[0].options.resolved_cache_dir()}"
         )
     else:
         print("NLP libraries: none (codegen off or no C compiler): every NLP is interpreted")
@@ -145,14 +165,49 @@ def main(argv: list[str] | None = None) -> None:
         name = f"{spec.safety} {spec.safety_params.omega_max if spec.safety == 'casi' else ''}"
         how = "compiled" if built.compiled else "interpreted"
         print(f"  {name:9s} buffer {spec.gp_max_points:3d}: {built.build_time:.3f} s, {how}")
+
+
+def print_figures(measured: Measurements) -> None:
+    """Per planner kind: first solve, PlanTime, iterations, feasibility, #Itr; trial times."""
     for planner in PLANNERS:
+        first = measured.first_solve.get(planner, float("nan"))
         print(
-            f"{planner:8s} first solve {first_solve.get(planner, float('nan')) * MS:.1f} ms | "
-            f"PlanTime ms {_stats(plan_times[planner], MS)} | "
-            f"iterations median {np.median(iterations[planner]):.0f} | "
-            f"feasible {np.mean(feasible[planner]):.1%} | mean #Itr {np.mean(n_itr[planner]):.1f}"
+            f"{planner:8s} first solve {first * MS:.1f} ms | "
+            f"PlanTime ms {_stats(measured.plan_times[planner], MS)} | "
+            f"iterations median {np.median(measured.iterations[planner]):.0f} | "
+            f"feasible {np.mean(measured.feasible[planner]):.1%} | "
+            f"mean #Itr {np.mean(measured.n_itr[planner]):.1f}"
         )
-    print(f"trial wall time s: {_stats(trial_walls)}")
+    print(f"trial wall time s: {_stats(measured.trial_walls)}")
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Run the benchmark and print its figures."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=5, help="trial indices per condition")
+    parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="compilers at once")
+    parser.add_argument("overrides", nargs="*", help="config overrides, e.g. codegen.mode=off")
+    args = parser.parse_args(argv)
+
+    compiled = compile_libraries(args.overrides, args.jobs)
+    started = time.perf_counter()
+    total = len(CONDITIONS) * len(PLANNERS) * args.trials
+    print(
+        f"bench: {total} real trials ({len(CONDITIONS)} conditions x {len(PLANNERS)} planners x "
+        f"{args.trials} trials) in this process; progress on stderr, figures at the end",
+        flush=True,
+    )
+    context = TrialContext()  # the planners and initial models of every trial of the benchmark
+    measured = run_trials(args.trials, args.overrides, context, started)
+
+    info = environment_info()
+    print(f"machine: {info['platform']}, {os.cpu_count()} cores, Python {info['python']}")
+    print(f"load average at the end: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    wall = time.perf_counter() - started
+    n_run = len(measured.trial_walls)
+    print(f"trials: {n_run} ({args.trials} per condition x planner), wall {wall:.1f} s")
+    print_libraries(compiled, context)
+    print_figures(measured)
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
     print(f"peak resident memory of this process: {peak:.0f} MiB")
     sys.stdout.flush()
