@@ -288,6 +288,82 @@ def death_of(error: BaseException) -> str:
     return f"{type(error).__name__}: {first}" if first else type(error).__name__
 
 
+@dataclass
+class _Tally:
+    """How the trials a sweep ran ended, counted as their jobs return."""
+
+    n_ok: int = 0
+    n_failed: int = 0
+    n_skipped: int = 0
+    """Trials a job found done (a concurrent sweep wrote them)."""
+    n_interpreted: int = 0
+    """Trials that solved (some of) their NLPs interpreted."""
+    failures: list[dict[str, Any]] = dataclasses.field(default_factory=list)
+    """Per failed trial: its key's fields, ``error`` and ``dir``."""
+
+    def add(self, outcome: JobOutcome) -> None:
+        """Count one trial's outcome."""
+        self.n_interpreted += outcome.interpreted
+        if outcome.status == records.STATUS_OK:
+            self.n_ok += 1
+        elif outcome.status == "skipped":
+            self.n_skipped += 1
+        else:
+            self.n_failed += 1
+            self.failures.append(
+                {
+                    **dataclasses.asdict(outcome.trial.key),
+                    "error": outcome.error,
+                    "dir": str(outcome.trial.directory),
+                }
+            )
+
+    def batch_line(self, done: int, total: int, run_started: float) -> str:
+        """:func:`batch_line` after ``done`` of ``total`` trials, timed from ``run_started``."""
+        elapsed = time.perf_counter() - run_started
+        return batch_line(done, total, elapsed, self.n_ok, self.n_failed, self.n_interpreted)
+
+    def summary(
+        self, experiment: str, n_trials: int, n_run: int, wall: float, workers: int, n_jobs: int
+    ) -> dict[str, Any]:
+        """The sweep's summary (``sweep_summary.json``)."""
+        return {
+            "experiment": experiment,
+            "finished_at": utc_now(),
+            "n_trials": n_trials,
+            "n_already_done": n_trials - n_run,
+            "n_run": n_run,
+            "n_ok": self.n_ok,
+            "n_failed": self.n_failed,
+            "n_skipped_by_job": self.n_skipped,
+            "wall_time_s": wall,
+            "workers": workers,
+            "n_jobs": n_jobs,
+            "failures": self.failures,
+        }
+
+    def report(self, experiment: str, n_trials: int, wall: float) -> None:
+        """Log the sweep's last line and every failed trial."""
+        log.info(
+            "%s",
+            finished_line(experiment, n_trials, self.n_ok, self.n_failed, self.n_skipped, wall),
+        )
+        for f in self.failures:
+            log.warning(
+                "FAILED %s/%s/%s/trial_%02d: %s",
+                f["env"],
+                f["human"],
+                f["planner"],
+                f["trial"],
+                f["error"],
+            )
+        if self.failures:
+            log.error(
+                "%d trial(s) failed; rerun the same command to retry only the failed trials",
+                len(self.failures),
+            )
+
+
 class TrialSweeper(BasicSweeper):
     """See the module docstring; configured by ``hydra/sweeper=trials``."""
 
@@ -758,7 +834,8 @@ class TrialSweeper(BasicSweeper):
         started: float,
         preflight: float,
     ) -> dict[str, Any]:
-        assert self.config is not None
+        """Run the pending trials in batches, then write and log the sweep's summary (or, for a
+        dry run, only say what would run)."""
         pending = [p for p in planned if not p.done]
         if self.dry_run:
             log.info("pre-flight %.1f s; manifest in %s", preflight, results_dir)
@@ -776,77 +853,37 @@ class TrialSweeper(BasicSweeper):
             preflight,
             results_dir,
         )
+        tally = self._run_batches(pending, workers)
+        wall = time.perf_counter() - started
+        summary = tally.summary(experiment, len(planned), len(pending), wall, workers, self._n_jobs)
+        records.write_bytes_atomic(
+            results_dir / records.SUMMARY_FILE, records.json_text(summary).encode()
+        )
+        tally.report(experiment, len(planned), wall)
+        return summary
+
+    def _run_batches(self, pending: Sequence[PlannedTrial], workers: int) -> _Tally:
+        """Launch ``pending`` in batches of ``max_batch_size`` trials (default: all at once),
+        a progress line after each; the chunk files are removed at the end."""
         self._chunk_path = self._chunk_dir()
         self._n_jobs = 0
-        # max_batch_size: trials per launch (a progress line after each); default: all at once.
         batch_size = self.max_batch_size or max(len(pending), 1)
-        n_ok = n_failed = n_skipped = n_interpreted = 0
-        failures: list[dict[str, Any]] = []
+        tally = _Tally()
         run_started = time.perf_counter()
         progress = _Progress(pending)
         progress.start()
         try:
             for start in range(0, len(pending), batch_size):
                 for outcome in self._launch(pending[start : start + batch_size], workers):
-                    n_interpreted += outcome.interpreted
-                    if outcome.status == records.STATUS_OK:
-                        n_ok += 1
-                    elif outcome.status == "skipped":
-                        n_skipped += 1
-                    else:
-                        n_failed += 1
-                        failures.append(
-                            {
-                                **dataclasses.asdict(outcome.trial.key),
-                                "error": outcome.error,
-                                "dir": str(outcome.trial.directory),
-                            }
-                        )
+                    tally.add(outcome)
                 done = min(start + batch_size, len(pending))
-                elapsed = time.perf_counter() - run_started
-                log.info(
-                    "%s", batch_line(done, len(pending), elapsed, n_ok, n_failed, n_interpreted)
-                )
+                log.info("%s", tally.batch_line(done, len(pending), run_started))
         finally:
             progress.stop()
             shutil.rmtree(self._chunk_path, ignore_errors=True)
             with contextlib.suppress(OSError):
                 self._chunk_path.parent.rmdir()  # only if no other sweep's chunks are there
-
-        wall = time.perf_counter() - started
-        summary = {
-            "experiment": experiment,
-            "finished_at": utc_now(),
-            "n_trials": len(planned),
-            "n_already_done": len(planned) - len(pending),
-            "n_run": len(pending),
-            "n_ok": n_ok,
-            "n_failed": n_failed,
-            "n_skipped_by_job": n_skipped,
-            "wall_time_s": wall,
-            "workers": workers,
-            "n_jobs": self._n_jobs,
-            "failures": failures,
-        }
-        records.write_bytes_atomic(
-            results_dir / records.SUMMARY_FILE, records.json_text(summary).encode()
-        )
-        log.info("%s", finished_line(experiment, len(planned), n_ok, n_failed, n_skipped, wall))
-        for f in failures:
-            log.warning(
-                "FAILED %s/%s/%s/trial_%02d: %s",
-                f["env"],
-                f["human"],
-                f["planner"],
-                f["trial"],
-                f["error"],
-            )
-        if failures:
-            log.error(
-                "%d trial(s) failed; rerun the same command to retry only the failed trials",
-                len(failures),
-            )
-        return summary
+        return tally
 
 
 def batch_line(
