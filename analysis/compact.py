@@ -17,7 +17,9 @@ the trial's full config. In place of ``trajectory.npz`` it keeps the judged sub-
 closer than :data:`analysis.records.CONTACT_MARGIN` (indices, positions and velocities in
 float64) and each step's exact minimum distance over its sub-steps 1..S: enough to recompute
 every collision, its impact potential (S5) and ``summary.min_distance`` exactly. The full format:
-docs/records.md.
+docs/records.md. This module chooses what is kept and writes it; the format's names and its one
+reader are :mod:`records.compact` (also read by ``make status``), which
+:func:`load_compact_records` wraps into the analysis's :class:`~analysis.records.LoadedRecord`.
 
 Usage::
 
@@ -32,7 +34,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import gzip
-import hashlib
 import io
 import json
 import shutil
@@ -59,17 +60,23 @@ from analysis.records import (
     judged_as_original,
     load_record,
     near_contacts,
-    parse_record,
     relative_path,
 )
 from analysis.safety import positive_number, safety_parameters
-
-FORMAT = "casi-compact-records"
-"""Value of ``format`` in the marker file and in every condition file's header."""
-FORMAT_VERSION = 1
-MARKER_FILE = "compact.json"
-"""The file whose presence makes a directory a compact one."""
-CONDITION_SUFFIX = ".jsonl.gz"
+from records.compact import (
+    CONDITION_SUFFIX,
+    CONTACT_ARRAYS,
+    FORMAT,
+    FORMAT_VERSION,
+    MARKER_FILE,
+    CompactTrial,
+    config_digest,
+    decode_trial,
+    is_compact,
+    read_compact,
+)
+from records.compact import canonical_json as _canonical
+from records.compact import read_condition_file as read_trials
 
 DROPPED_STEP_FIELDS: tuple[tuple[str, ...], ...] = (
     ("solver_plan",),
@@ -82,7 +89,6 @@ DROPPED_STEP_FIELDS: tuple[tuple[str, ...], ...] = (
 velocity ellipsoids, the plan's velocities and controls, the solver's raw answer); Fig. 4 draws
 the position ellipsoids and plan positions, which are kept."""
 
-CONTACT_ARRAYS = ("human_position", "human_velocity", "robot_position", "robot_velocity")
 GZIP_LEVEL = 9
 EXIT_OK = 0
 EXIT_INPUT = 2
@@ -93,28 +99,7 @@ class CompactError(Exception):
 
 
 # --------------------------------------------------------------------------------------------
-# Encoding and decoding (pure)
-
-
-def _canonical(value: Any) -> str:
-    return json.dumps(value, sort_keys=True, separators=(",", ":"))
-
-
-def config_digest(config: Mapping[str, Any]) -> str:
-    """SHA-256 of the canonical JSON (sorted keys, no spaces) of a whole config.
-
-    Parameters
-    ----------
-    config
-        A record's resolved config.
-
-    Returns
-    -------
-    str
-        Hex digest. Unlike the record's ``config_hash`` (the pipeline's, without bookkeeping
-        keys) it covers every key, so that a reassembled config is checked to be the original.
-    """
-    return hashlib.sha256(_canonical(config).encode()).hexdigest()
+# Encoding (pure)
 
 
 def _drop(node: Any, path: tuple[str, ...]) -> Any:
@@ -179,196 +164,36 @@ def encode_contacts(contacts: NearContacts, shared_time: np.ndarray | None) -> d
     return out
 
 
-def _array(value: Any, shape: tuple[int, ...], dtype: type, where: str, path: Path) -> np.ndarray:
-    try:
-        out: np.ndarray = np.asarray(value, dtype=dtype)
-    except (TypeError, ValueError):
-        raise RecordError(path, f"{where} must be a numeric array") from None
-    if len(shape) == 2 and out.size == 0:
-        out = out.reshape(0, shape[1])
-    if out.shape != shape:
-        raise RecordError(path, f"{where} must have shape {shape}, got {out.shape}")
-    return out
+# --------------------------------------------------------------------------------------------
+# Reading: records.compact, as the analysis's LoadedRecord
 
 
-def decode_contacts(
-    data: Any, shared_time: np.ndarray | None, path: Path, where: str
-) -> NearContacts:
-    """Parse a ``contacts`` object back into :class:`~analysis.records.NearContacts`.
+def loaded_record(trial: CompactTrial) -> LoadedRecord:
+    """A trial read by :mod:`records.compact` as the analysis holds it.
 
     Parameters
     ----------
-    data
-        The decoded JSON object.
-    shared_time
-        The condition header's ``time`` (used when the object has none).
-    path, where
-        The compact file and a description of the line, for error messages.
-
-    Returns
-    -------
-    NearContacts
-        The near contacts.
-
-    Raises
-    ------
-    RecordError
-        If a field is missing or has the wrong shape.
-    """
-    if not isinstance(data, Mapping):
-        raise RecordError(path, f"{where}: 'contacts' must be an object")
-    try:
-        n_steps = int(data["n_steps"])
-        margin = float(data["margin"])
-        step = _array(data["step"], (len(data["step"]),), int, f"{where}: contacts.step", path)
-        m = step.shape[0]
-        substep = _array(data["substep"], (m,), int, f"{where}: contacts.substep", path)
-        step_min = _array(
-            data["step_min_distance"], (n_steps,), float, f"{where}: contacts.min", path
-        )
-        arrays = {
-            name: _array(data[name], (m, 2), float, f"{where}: contacts.{name}", path)
-            for name in CONTACT_ARRAYS
-        }
-        raw_time = data.get("time")
-    except (KeyError, TypeError) as exc:
-        raise RecordError(path, f"{where}: 'contacts' lacks or mistypes {exc}") from None
-    if raw_time is not None:
-        times = np.asarray(raw_time, dtype=float)
-    elif shared_time is not None:
-        times = shared_time
-    else:
-        raise RecordError(path, f"{where}: no 'time' in the contacts nor in the header")
-    return NearContacts(
-        margin=margin,
-        n_steps=n_steps,
-        time=times,
-        step_min_distance=step_min,
-        step=step,
-        substep=substep,
-        **arrays,
-    )
-
-
-def decode_trial(
-    line: Mapping[str, Any], header: Mapping[str, Any], root: Path, path: Path, number: int
-) -> LoadedRecord:
-    """One trial line of a condition file back into a :class:`~analysis.records.LoadedRecord`.
-
-    Parameters
-    ----------
-    line
-        The decoded trial line.
-    header
-        The decoded header line of its file.
-    root
-        The compact directory (the record's ``path`` is ``root / source_path``).
-    path
-        The condition file.
-    number
-        The line number (1-based), for error messages.
+    trial
+        A decoded trial line.
 
     Returns
     -------
     LoadedRecord
-        The record, with ``contacts`` (or ``trajectory_problem``) and ``stored_in`` set.
-
-    Raises
-    ------
-    RecordError
-        If the line is malformed or its reassembled config does not match ``config_sha256``.
+        The record at its re-rooted path, with ``contacts`` (or ``trajectory_problem``) and
+        ``stored_in`` set.
     """
-    where = f"line {number}"
-    try:
-        source = str(line["source_path"])
-        data = dict(line["record"])
-        own = dict(line["config_own"])
-        digest = str(line["config_sha256"])
-    except (KeyError, TypeError, ValueError) as exc:
-        raise RecordError(path, f"{where}: malformed trial line ({exc})") from None
-    where = f"line {number} ({source})"
-    config = {**header["config_common"], **own}
-    data["config"] = {key: config[key] for key in sorted(config)}
-    if config_digest(data["config"]) != digest:
-        raise RecordError(path, f"{where}: the reassembled config does not match config_sha256")
-    try:
-        record = parse_record(data, root / source)
-    except RecordError as exc:
-        raise RecordError(path, f"{where}: {exc.detail}") from None
-    shared = header.get("time")
-    shared_time = None if shared is None else np.asarray(shared, dtype=float)
-    contacts = None
-    if line.get("contacts") is not None:
-        contacts = decode_contacts(line["contacts"], shared_time, path, where)
-    problem = line.get("trajectory_problem")
-    return replace(
-        record,
+    contacts = None if trial.contacts is None else NearContacts(**trial.contacts)
+    return LoadedRecord.of(
+        trial.record,
+        trial.path,
         contacts=contacts,
-        trajectory_problem=None if problem is None else str(problem),
-        stored_in=path,
+        trajectory_problem=trial.trajectory_problem,
+        stored_in=trial.stored_in,
     )
 
 
-# --------------------------------------------------------------------------------------------
-# Reading (I/O)
-
-
-def is_compact(root: Path) -> bool:
-    """Whether ``root`` is a compact directory (holds :data:`MARKER_FILE`).
-
-    Parameters
-    ----------
-    root
-        A directory.
-
-    Returns
-    -------
-    bool
-        True for a directory written by :func:`compact_directory`.
-    """
-    return (root / MARKER_FILE).is_file()
-
-
-def _read_json(path: Path) -> Any:
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise RecordError(path, f"cannot be read as JSON ({exc})") from None
-
-
-def read_marker(root: Path) -> dict[str, Any]:
-    """Read and check ``root/compact.json``.
-
-    Parameters
-    ----------
-    root
-        The compact directory.
-
-    Returns
-    -------
-    dict
-        The marker document.
-
-    Raises
-    ------
-    RecordError
-        If it is unreadable, of another format or version, or lacks ``files``.
-    """
-    path = root / MARKER_FILE
-    marker = _read_json(path)
-    if not isinstance(marker, dict) or marker.get("format") != FORMAT:
-        raise RecordError(path, f"is not a {FORMAT!r} marker")
-    if marker.get("format_version") != FORMAT_VERSION:
-        raise RecordError(
-            path, f"format_version {marker.get('format_version')}; this code reads {FORMAT_VERSION}"
-        )
-    if not isinstance(marker.get("files"), dict):
-        raise RecordError(path, "key 'files' must be an object {path: number of records}")
-    return marker
-
-
 def read_condition_file(path: Path, root: Path) -> list[LoadedRecord]:
-    """Every trial record of one ``<planner>.jsonl.gz``.
+    """Every trial record of one ``<planner>.jsonl.gz``, read by :mod:`records.compact`.
 
     Parameters
     ----------
@@ -387,34 +212,7 @@ def read_condition_file(path: Path, root: Path) -> list[LoadedRecord]:
     RecordError
         If the file is unreadable or malformed.
     """
-    try:
-        with gzip.open(path, "rt", encoding="utf-8") as handle:
-            lines = handle.read().splitlines()
-    except (OSError, EOFError, UnicodeDecodeError) as exc:
-        raise RecordError(path, f"cannot be read as gzip text ({exc})") from None
-    if not lines:
-        raise RecordError(path, "is empty (no header line)")
-    try:
-        decoded = [json.loads(text) for text in lines]
-    except json.JSONDecodeError as exc:
-        raise RecordError(path, f"line {exc.lineno}: not valid JSON ({exc.msg})") from None
-    header = decoded[0]
-    if (
-        not isinstance(header, dict)
-        or header.get("format") != FORMAT
-        or not isinstance(header.get("config_common"), dict)
-    ):
-        raise RecordError(path, f"line 1 is not a {FORMAT!r} condition header")
-    records = []
-    for number, line in enumerate(decoded[1:], start=2):
-        if not isinstance(line, dict):
-            raise RecordError(path, f"line {number} must be a JSON object")
-        records.append(decode_trial(line, header, root, path, number))
-    if header.get("n_records") != len(records):
-        raise RecordError(
-            path, f"header says {header.get('n_records')} records, the file holds {len(records)}"
-        )
-    return records
+    return [loaded_record(trial) for trial in read_trials(path, root)]
 
 
 def load_compact_records(root: Path) -> LoadResult:
@@ -435,25 +233,12 @@ def load_compact_records(root: Path) -> LoadResult:
     ------
     RecordError
         If the marker or a condition file is malformed, a listed file is missing, or a condition
-        file is not listed.
+        file is not listed (:func:`records.compact.read_compact`).
     """
-    marker = read_marker(root)
-    listed = {str(name): n for name, n in marker["files"].items()}
-    present = {relative_path(p, root) for p in root.glob(f"*/*/*{CONDITION_SUFFIX}")}
-    unlisted = sorted(present - set(listed))
-    if unlisted:
-        raise RecordError(root / MARKER_FILE, f"does not list the condition files {unlisted}")
-    found: list[LoadedRecord] = []
-    for name in sorted(listed):
-        path = root / name
-        if not path.is_file():
-            raise RecordError(root / MARKER_FILE, f"lists {name}, which is missing")
-        found.extend(read_condition_file(path, root))
-    problems = tuple(
-        RecordProblem(root / str(p["path"]), str(p["message"])) for p in marker.get("problems", [])
-    )
-    found.sort(key=lambda r: r.path)
-    return LoadResult(root, tuple(found), problems, n_other_files=0)
+    found = read_compact(root)
+    loaded = sorted((loaded_record(trial) for trial in found.trials), key=lambda r: r.path)
+    problems = tuple(RecordProblem(path, message) for path, message in found.problems)
+    return LoadResult(root, tuple(loaded), problems, n_other_files=0)
 
 
 # --------------------------------------------------------------------------------------------
@@ -549,7 +334,9 @@ def _condition_text(sources: Sequence[_Source], out: Path, name: str) -> str:
 
 def _verify(text: str, header: Mapping[str, Any], source: _Source, path: Path, n: int) -> None:
     """Decode a freshly encoded line and check it gives back the kept record and contacts."""
-    decoded = decode_trial(json.loads(text), json.loads(_canonical(header)), path.parent, path, n)
+    decoded = loaded_record(
+        decode_trial(json.loads(text), json.loads(_canonical(header)), path.parent, path, n)
+    )
     expected = trim_record(source.record) | {"config": source.record.config}
     got = trim_record(decoded) | {"config": decoded.config}
     if _canonical(got) != _canonical(expected):

@@ -10,6 +10,8 @@ A leaf package (numpy and the standard library only): ``pipeline`` writes trials
   folder;
 * :mod:`records.files` - atomic writes, reading records, trajectories and manifests;
 * :mod:`records.checks` - the summary's definition, consistency, config hash, pairing;
+* :mod:`records.compact` - the compact form of a finished run (docs/records.md): its names and
+  the one reader, used by the analysis and by ``make status``;
 * :mod:`records.text` - how a float is written into a committed text table.
 """
 

@@ -35,14 +35,15 @@ leftovers of a killed run (the next sweep removes them).
 A finished run kept as compact records (docs/records.md), such as the committed
 ``results/paper/records``, is counted the same way from its condition files: ``DIR`` may be the
 compact directory itself or the folder that holds it as ``records/`` (so ``make status
-EXP=paper`` counts the committed run on a fresh clone); the records are read through the schema
-and checked for pairing, while ``python -m analysis`` checks them in full (the audit).
+EXP=paper`` counts the committed run on a fresh clone); the records are read by the reader the
+analysis uses (:func:`records.compact.read_compact`: the schema, each trial's config against
+its digest) and checked for pairing, while ``python -m analysis`` checks them in full (the
+audit).
 """
 
 from __future__ import annotations
 
 import argparse
-import gzip
 import json
 import sys
 from collections import Counter
@@ -53,12 +54,10 @@ from typing import Any
 
 import records
 from pipeline.campaign.manifest import read_manifest
+from records.compact import locate, read_compact
 
 #: States of an expected trial, in display order.
 STATES = ("ok", "failed", "pending", "missing", "unreadable")
-#: The marker file of a compact directory and the subfolder a run keeps one in (docs/records.md).
-COMPACT_MARKER = "compact.json"
-COMPACT_SUBDIR = "records"
 
 
 @dataclass(frozen=True)
@@ -164,56 +163,9 @@ def _count_unexpected(results_dir: Path, expected: set[Path]) -> int:
     return len(found - expected)
 
 
-def compact_directory(results_dir: Path) -> Path | None:
-    """The compact directory at ``results_dir`` or its ``records/`` subfolder; None if neither."""
-    for candidate in (results_dir, results_dir / COMPACT_SUBDIR):
-        if (candidate / COMPACT_MARKER).is_file():
-            return candidate
-    return None
-
-
-def compact_records(root: Path) -> list[records.TrialRecord]:
-    """Every trial record in a compact directory's condition files, read through the schema.
-
-    Parameters
-    ----------
-    root : Path
-        A compact directory (holds ``compact.json``; format in docs/records.md: per file a
-        header line with the config the file's trials share, then one trial a line).
-
-    Returns
-    -------
-    list of records.TrialRecord
-
-    Raises
-    ------
-    ValueError
-        The marker or a condition file cannot be read, or a record does not follow the schema
-        (the message names the file).
-    """
-    marker_path = root / COMPACT_MARKER
-    try:
-        files = json.loads(marker_path.read_text(encoding="utf-8"))["files"]
-    except (OSError, ValueError, KeyError, TypeError) as error:
-        raise ValueError(f"{marker_path}: not a compact-records marker ({error})") from error
-    out: list[records.TrialRecord] = []
-    for name in files:
-        path = root / name
-        try:
-            with gzip.open(path, "rt", encoding="utf-8") as stream:
-                common = json.loads(next(stream))["config_common"]
-                for line in stream:
-                    trial = json.loads(line)
-                    document = {**trial["record"], "config": {**common, **trial["config_own"]}}
-                    out.append(records.TrialRecord.from_json(document, path))
-        except (OSError, ValueError, KeyError, TypeError, EOFError, StopIteration) as error:
-            raise ValueError(f"{path}: cannot read its trial lines ({error})") from error
-    return out
-
-
 def _compact_status(root: Path) -> SweepStatus:
     manifest = read_manifest(root)
-    found = {r.key: r for r in compact_records(root)}
+    found = {t.record.key: t.record for t in read_compact(root).trials}
     states: list[TrialState] = []
     planners: dict[str, None] = {}
     for key in manifest.trials:
@@ -257,7 +209,7 @@ def sweep_status(results_dir: str | Path) -> SweepStatus:
         No manifest, or a manifest that is not valid (the message names the path).
     """
     root = Path(results_dir)
-    compact = compact_directory(root)
+    compact = locate(root)
     if compact is not None and (compact == root or not (root / records.MANIFEST_FILE).is_file()):
         return _compact_status(compact)
     manifest = read_manifest(root)
