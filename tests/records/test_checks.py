@@ -3,13 +3,23 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import records
-from records import TrialKey, TrialRecord
+from records import (
+    Collision,
+    Ellipsoid,
+    Ellipsoids,
+    Plan,
+    Step,
+    Summary,
+    TrialKey,
+    TrialRecord,
+)
 from tests.analysis import synthetic
 
 KEY = ("env1", "indep", "casi_06", 2)
@@ -20,20 +30,77 @@ def _record(key: synthetic.Key = KEY) -> TrialRecord:
     return TrialRecord.from_json(data, Path("r.json"))
 
 
-def test_summary_is_a_function_of_the_steps() -> None:
-    record = _record()
-    summary = record.summary
-    assert summary is not None
-    again = records.summarise(
-        record.steps,
-        summary.n_itr,
-        summary.reached_goal,
-        summary.n_initial,
-        summary.min_distance,
-        summary.wall_time_s,
+def _step(i: int, status: str, time: float, inside: tuple[bool, bool], safe: bool | None) -> Step:
+    """A step built field by field; ``safe`` None: no collision in it."""
+    zero = np.zeros(2)
+    collision = None
+    if safe is not None:
+        collision = Collision(
+            n_substeps=3,
+            first_time=0.4,
+            min_distance=0.02,
+            max_impact_potential=0.1 if safe else 0.9,
+            max_relative_speed=0.3,
+            safe=safe,
+        )
+    return Step(
+        i=i,
+        robot_position=zero,
+        robot_velocity=zero,
+        human_position=zero,
+        human_velocity=zero,
+        plan_status=status,
+        solver_status="Solve_Succeeded",
+        plan_time=time,
+        iterations=12,
+        violated=(),
+        control=zero,
+        plan=Plan(robot_position=np.zeros((1, 2))),
+        ellipsoids=Ellipsoids(position=(Ellipsoid(zero, np.eye(2)),)),
+        contained_position=inside[0],
+        contained_velocity=inside[1],
+        collision=collision,
     )
-    assert again == summary
-    assert records.record_problems(record) == []
+
+
+def test_summary_of_known_steps() -> None:
+    """An oracle: four steps built here, the summary worked out by hand (S8)."""
+    steps = [
+        _step(0, "feasible", 0.125, (True, False), None),
+        _step(1, "shifted", 0.25, (True, True), True),
+        _step(2, "feasible", 0.5, (False, False), False),
+        _step(3, "stop", 0.125, (True, False), False),
+    ]
+    summary = records.summarise(steps, 4, True, 45, 0.03, 12.5)
+    assert summary == Summary(
+        n_itr=4,
+        reached_goal=True,
+        n_collisions=3,  # steps 1, 2 and 3
+        n_safe_collisions=1,  # step 1
+        n_unsafe_collisions=2,
+        plan_time_mean=0.25,  # (0.125 + 0.25 + 0.5 + 0.125) / 4
+        feasible_share=0.5,  # steps 0 and 2; "shifted" and "stop" are not feasible
+        min_distance=0.03,
+        containment_position_rate=0.75,
+        containment_velocity_rate=0.25,
+        n_initial=45,
+        wall_time_s=12.5,
+    )
+    empty = records.summarise([], 50, False, 45, math.nan, 1.0)
+    assert (empty.n_itr, empty.reached_goal, empty.n_initial, empty.wall_time_s) == (
+        50,
+        False,
+        45,
+        1.0,
+    )
+    assert (empty.n_collisions, empty.n_safe_collisions, empty.n_unsafe_collisions) == (0, 0, 0)
+    assert math.isnan(empty.min_distance)
+    assert math.isnan(empty.plan_time_mean) and math.isnan(empty.feasible_share)
+    assert math.isnan(empty.containment_position_rate)
+
+
+def test_a_written_record_agrees_with_its_steps() -> None:
+    assert records.record_problems(_record()) == []
 
 
 N = synthetic.n_itr(*KEY)
