@@ -244,9 +244,24 @@ _STARTS = {(0.3, 0.0), (0.25, 0.0), (0.35, 0.0)}
 
 
 def test_corrected_dataset_is_fixed() -> None:
-    """S11.2: the corrected profile collects 3 x 15 = 45 pairs whatever the behaviour."""
-    settings = build_settings(compose_plain(["human=indep"]))
-    assert settings.dataset == DatasetParams(
-        starts=settings.dataset.starts, steps_per_rollout=15, robot_position=(0.4, 0.0)
-    )
-    assert isinstance(settings.world, WorldParams) and settings.world.solid_obstacles
+    """S11.2: the corrected profile collects 3 x 15 = 45 pairs whatever the behaviour, from the
+    three starts of S2.5 with the robot held at ``pR0``."""
+    for human in ("indep", "to_robot", "away_robot"):
+        settings = build_settings(compose_plain([f"human={human}"]))
+        assert settings.dataset == DatasetParams(
+            starts=((0.3, 0.0), (0.25, 0.0), (0.35, 0.0)),
+            steps_per_rollout=15,
+            robot_position=(0.4, 0.0),
+            stop_at_goal=False,
+        )
+        assert isinstance(settings.world, WorldParams) and settings.world.solid_obstacles
+        data = initial_dataset(
+            settings.environment,
+            settings.behaviour,
+            np.random.default_rng(0),
+            settings.dataset,
+            settings.world,
+        )
+        assert data.inputs.shape == (45, 4) and data.outputs.shape == (45, 2)
+        rollout_starts = data.inputs[::15, :2]
+        np.testing.assert_array_equal(rollout_starts, [[0.3, 0.0], [0.25, 0.0], [0.35, 0.0]])
