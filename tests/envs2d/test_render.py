@@ -1,38 +1,88 @@
-"""The render command (smoke test)."""
+"""The render command: what it draws, where, and that nothing is cropped."""
 
 from __future__ import annotations
 
 from pathlib import Path
 from unittest.mock import patch
 
+import numpy as np
 import pytest
+from matplotlib.axes import Axes
 from matplotlib.colors import to_rgba
 from matplotlib.figure import Figure
+from matplotlib.patches import Circle, Rectangle
 
 from envs2d import render
 from envs2d.files import CONF_DIR, load_behaviour_file, load_environment_file
 from envs2d.render import config_file, main, render_environment
 
 
-def test_render_writes_one_png_per_environment(tmp_path: Path) -> None:
-    main(
-        [
-            "--env",
-            str(CONF_DIR / "env" / "env2.yaml"),
-            "--human",
-            str(CONF_DIR / "human" / "indep.yaml"),
-            "--human",
-            str(CONF_DIR / "human" / "away_robot.yaml"),
-            "--rollouts",
-            "1",
-            "--steps",
-            "2",
-            "--out",
-            str(tmp_path),
-        ]
-    )
+def _pixel(fig: Figure, ax: Axes, point: tuple[float, float]) -> tuple[float, float, float]:
+    """The RGB colour (0..1) drawn at a data point of ``ax``, from the figure's own canvas."""
+    fig.canvas.draw()
+    image = np.asarray(fig.canvas.buffer_rgba())  # type: ignore[attr-defined]  # Agg canvas
+    x, y = ax.transData.transform(point)
+    row, column = image.shape[0] - 1 - round(y), round(x)
+    r, g, b = image[row, column, :3] / 255.0
+    return (r, g, b)
+
+
+def _holds(image: np.ndarray, colour: str) -> bool:
+    """Whether the RGB(A) image (0..1) has pixels of ``colour`` (to within antialiasing)."""
+    return bool((np.abs(image[..., :3] - to_rgba(colour)[:3]) < 2 / 255).all(axis=-1).any())
+
+
+def test_render_draws_each_panel_of_the_environment(tmp_path: Path) -> None:
+    """env2 with two behaviours: one PNG of two panels, each with env2's obstacle (cells
+    6..13 x 3..7: [0.175, 0.575] x [0.025, 0.275] m), its goal (cell (8, 12): (0.3, 0.5)) and
+    the parked robot's collision disc (0.05 m at (0.4, 0)), where they lie."""
+    import matplotlib.image
+
+    shown: list[Figure] = []
+    with patch.object(render.plt, "close", side_effect=shown.append):
+        main(
+            [
+                "--env",
+                str(CONF_DIR / "env" / "env2.yaml"),
+                "--human",
+                str(CONF_DIR / "human" / "indep.yaml"),
+                "--human",
+                str(CONF_DIR / "human" / "away_robot.yaml"),
+                "--rollouts",
+                "1",
+                "--steps",
+                "2",
+                "--out",
+                str(tmp_path),
+            ]
+        )
     image = tmp_path / "env2.png"
     assert image.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    saved = matplotlib.image.imread(image)
+    assert all(_holds(saved, colour) for colour in ("dimgray", "gold", render.ROBOT_COLOUR))
+    (fig,) = shown
+    assert [ax.get_title() for ax in fig.axes] == [
+        "env2: H-Indep-R (indep)",
+        "env2: H-Away-R (away_robot)",
+    ]
+    for ax in fig.axes:
+        (obstacle,) = [p for p in ax.patches if to_rgba(p.get_facecolor()) == to_rgba("dimgray")]
+        assert isinstance(obstacle, Rectangle)
+        np.testing.assert_allclose(obstacle.get_xy(), (0.175, 0.025), atol=1e-12)
+        np.testing.assert_allclose((obstacle.get_width(), obstacle.get_height()), (0.4, 0.25))
+        (robot,) = [p for p in ax.patches if isinstance(p, Circle)]
+        assert robot.center == (0.4, 0.0) and robot.get_radius() == 0.05
+        (goal,) = [line for line in ax.get_lines() if line.get_label() == "human goal"]
+        np.testing.assert_allclose(np.ravel(goal.get_xydata()), (0.3, 0.5))
+        colours = {
+            "obstacle": (_pixel(fig, ax, (0.375, 0.15)), "dimgray"),
+            "goal": (_pixel(fig, ax, (0.3, 0.5)), "gold"),
+            "robot": (_pixel(fig, ax, (0.4, 0.0)), render.ROBOT_COLOUR),
+            "outside the box": (_pixel(fig, ax, (-0.14, 0.3)), "white"),
+        }
+        for where, (drawn, colour) in colours.items():
+            np.testing.assert_allclose(drawn, to_rgba(colour)[:3], atol=2 / 255, err_msg=where)
+    assert len(fig.legends) == 1
 
 
 def test_render_takes_config_names_like_the_rest_of_the_project(tmp_path: Path) -> None:
