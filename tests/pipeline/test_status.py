@@ -123,6 +123,29 @@ def test_status_counts_compact_records_like_the_analysis(
     assert "kept as compact records" in capsys.readouterr().out
 
 
+def test_status_refuses_compact_records_the_analysis_refuses(
+    sweep: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """One reader (records.compact): a trial line whose config was edited is refused by ``make
+    status`` as by the analysis, naming the file, the line and the digest."""
+    import gzip
+
+    from analysis.compact import compact_directory
+
+    run = tmp_path / "run"
+    compact_directory(sweep, run / "records", skip_unreadable=True)
+    path = run / "records" / "env1" / "indep" / "ca.jsonl.gz"
+    lines = gzip.decompress(path.read_bytes()).decode().splitlines()
+    line = json.loads(lines[1])
+    line["config_own"]["trial"] = 7
+    lines[1] = json.dumps(line)
+    path.write_bytes(gzip.compress(("\n".join(lines) + "\n").encode()))
+    assert main([str(run)]) == 2
+    err = capsys.readouterr().err
+    assert f"{path}: line 2 (env1/indep/ca/trial_00/record.json)" in err
+    assert "does not match config_sha256" in err
+
+
 @pytest.mark.skipif(
     not (REPO / "results" / "paper" / "records" / "compact.json").is_file(),
     reason="no committed paper run",
