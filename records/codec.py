@@ -152,12 +152,7 @@ def _converter(annotation: Any, metadata: tuple[tuple[str, Any], ...]) -> Conver
     origin, args = typing.get_origin(annotation), typing.get_args(annotation)
     if origin in (typing.Union, types.UnionType):
         (inner,) = [a for a in args if a is not type(None)]
-        convert_inner = _converter(inner, metadata)
-
-        def optional(value: Any, decoder: _Decoder, where: Where) -> Any:
-            return None if value is None else convert_inner(value, decoder, where)
-
-        return optional
+        return _optional_converter(_converter(inner, metadata))
     if annotation is Any:
         return lambda value, decoder, where: value
     if dataclasses.is_dataclass(annotation):
@@ -165,54 +160,71 @@ def _converter(annotation: Any, metadata: tuple[tuple[str, Any], ...]) -> Conver
     if annotation is np.ndarray:
         return _array_converter(meta["shape"])
     if annotation is float:
-
-        def number(value: Any, decoder: _Decoder, where: Where) -> float:
-            if value is None:
-                return math.nan
-            if isinstance(value, bool) or not isinstance(value, int | float):
-                raise decoder.fail(where, f"must be a number, got {_kind(value)}")
-            return float(value)
-
-        return number
+        return _number
     if annotation in _TYPE_WORDS:
-        words = _TYPE_WORDS[annotation]
-
-        def scalar(value: Any, decoder: _Decoder, where: Where) -> Any:
-            if isinstance(value, bool) != (annotation is bool) or not isinstance(value, annotation):
-                raise decoder.fail(where, f"must be {words}, got {_kind(value)}")
-            return value
-
-        return scalar
+        return _scalar_converter(annotation)
     if origin is typing.Literal:
-
-        def literal(value: Any, decoder: _Decoder, where: Where) -> Any:
-            if value not in args:
-                raise decoder.fail(where, f"must be one of {args}, got {value!r}")
-            return value
-
-        return literal
+        return _literal_converter(args)
     if origin is tuple:
-        item = _converter(args[0], ())
-        length = meta.get("length")
-
-        def sequence(value: Any, decoder: _Decoder, where: Where) -> tuple[Any, ...]:
-            if not isinstance(value, list):
-                raise decoder.fail(where, f"must be a list, got {_kind(value)}")
-            if length is not None:
-                decoder.bind(length, len(value), where)
-            return tuple(item(v, decoder, (where, i)) for i, v in enumerate(value))
-
-        return sequence
+        return _sequence_converter(_converter(args[0], ()), meta.get("length"))
     if origin in (Mapping, dict):
-        entry = _converter(args[1], ())
-
-        def mapping(value: Any, decoder: _Decoder, where: Where) -> dict[str, Any]:
-            if not isinstance(value, Mapping):
-                raise decoder.fail(where, f"must be an object, got {_kind(value)}")
-            return {str(k): entry(v, decoder, (where, str(k))) for k, v in value.items()}
-
-        return mapping
+        return _mapping_converter(_converter(args[1], ()))
     raise TypeError(f"unsupported record field type {annotation!r}")
+
+
+def _optional_converter(convert_inner: Convert) -> Convert:
+    def optional(value: Any, decoder: _Decoder, where: Where) -> Any:
+        return None if value is None else convert_inner(value, decoder, where)
+
+    return optional
+
+
+def _number(value: Any, decoder: _Decoder, where: Where) -> float:
+    if value is None:
+        return math.nan
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise decoder.fail(where, f"must be a number, got {_kind(value)}")
+    return float(value)
+
+
+def _scalar_converter(annotation: type) -> Convert:
+    words = _TYPE_WORDS[annotation]
+
+    def scalar(value: Any, decoder: _Decoder, where: Where) -> Any:
+        if isinstance(value, bool) != (annotation is bool) or not isinstance(value, annotation):
+            raise decoder.fail(where, f"must be {words}, got {_kind(value)}")
+        return value
+
+    return scalar
+
+
+def _literal_converter(args: tuple[Any, ...]) -> Convert:
+    def literal(value: Any, decoder: _Decoder, where: Where) -> Any:
+        if value not in args:
+            raise decoder.fail(where, f"must be one of {args}, got {value!r}")
+        return value
+
+    return literal
+
+
+def _sequence_converter(item: Convert, length: Any) -> Convert:
+    def sequence(value: Any, decoder: _Decoder, where: Where) -> tuple[Any, ...]:
+        if not isinstance(value, list):
+            raise decoder.fail(where, f"must be a list, got {_kind(value)}")
+        if length is not None:
+            decoder.bind(length, len(value), where)
+        return tuple(item(v, decoder, (where, i)) for i, v in enumerate(value))
+
+    return sequence
+
+
+def _mapping_converter(entry: Convert) -> Convert:
+    def mapping(value: Any, decoder: _Decoder, where: Where) -> dict[str, Any]:
+        if not isinstance(value, Mapping):
+            raise decoder.fail(where, f"must be an object, got {_kind(value)}")
+        return {str(k): entry(v, decoder, (where, str(k))) for k, v in value.items()}
+
+    return mapping
 
 
 def _array_converter(shape: Shape) -> Convert:
