@@ -50,8 +50,9 @@ format: $(STAMP) ## Apply ruff's formatter and safe fixes
 	$(VENV)/bin/ruff format .
 	$(VENV)/bin/ruff check --fix .
 
-# The suite runs on one pytest-xdist worker per core (TEST_JOBS=1: in this process, one at a time).
-TEST_JOBS ?= $(JOBS)
+# The suite runs on pytest-xdist workers, one more than the cores: many tests wait on the
+# sweeps they start, so a third worker fills the idle core (TEST_JOBS=1: in this process).
+TEST_JOBS ?= $(shell echo $$(( $(JOBS) + 1 )))
 PYTEST_JOBS = $(if $(filter 1,$(TEST_JOBS)),,-n $(TEST_JOBS))
 
 .PHONY: test

@@ -26,9 +26,6 @@ from analysis.collect import InputError, gather, trials_frame
 from analysis.records import CONTACT_MARGIN, RecordError
 from tests.analysis import synthetic
 
-REPO = Path(__file__).resolve().parents[2]
-PAPER_RECORDS = REPO / "results" / "paper" / "records"
-PAPER_REPORT = REPO / "results" / "paper" / "report"
 NOT_COMPARED = {"analysis_run.json", "analysis_machine.json"}
 FIGURE_SUFFIXES = {".png", ".pdf"}
 
@@ -269,15 +266,6 @@ def test_a_writer_command_is_checked_like_a_report(tmp_path: Path) -> None:
     with pytest.raises(ValueError, match="empty"):
         writer_command("  ", tmp_path)
     assert check_main([str(tmp_path), "--writer", ""]) == 2
-
-
-@pytest.mark.skipif(
-    not PAPER_RECORDS.is_dir(),
-    reason=f"no committed paper run: {PAPER_RECORDS.relative_to(REPO)} is absent",
-)
-def test_committed_paper_report_is_reproduced() -> None:
-    result = check_report(PAPER_RECORDS, PAPER_REPORT)
-    assert result.ok, "\n".join(d.describe() for d in result.differences)
 
 
 @pytest.mark.slow

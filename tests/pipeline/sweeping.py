@@ -47,8 +47,17 @@ def sweep_env(extra: Mapping[str, str] | None = None) -> dict[str, str]:
     return env
 
 
+#: The local launcher's worker count in a test's sweep that names no launcher setting: one
+#: worker runs the jobs in the sweep's own process (joblib's sequential backend), which spares
+#: every sweep of the suite the start-up of a worker per core (imports, planner builds). Tests
+#: of parallel workers, kills and signals ask for ``hydra.launcher.n_jobs=2`` themselves.
+TEST_WORKERS = "hydra.launcher.n_jobs=1"
+
+
 def sweep_command(results_dir: Path, *overrides: str, experiment: str = "tiny") -> list[str]:
-    """``python -m pipeline.run -m experiment=... results_dir=... OVERRIDES``."""
+    """``python -m pipeline.run -m experiment=... results_dir=... OVERRIDES`` (on one worker
+    unless an override names the launcher: :data:`TEST_WORKERS`)."""
+    workers = [] if any("launcher" in o for o in overrides) else [TEST_WORKERS]
     return [
         sys.executable,
         "-m",
@@ -56,6 +65,7 @@ def sweep_command(results_dir: Path, *overrides: str, experiment: str = "tiny") 
         "-m",
         f"experiment={experiment}",
         f"results_dir={results_dir}",
+        *workers,
         *overrides,
     ]
 
