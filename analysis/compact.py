@@ -182,7 +182,7 @@ def loaded_record(trial: CompactTrial) -> LoadedRecord:
         The record at its re-rooted path, with ``contacts`` (or ``trajectory_problem``) and
         ``stored_in`` set.
     """
-    contacts = None if trial.contacts is None else NearContacts(**trial.contacts)
+    contacts = trial.contacts
     return LoadedRecord.of(
         trial.record,
         trial.path,

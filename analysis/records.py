@@ -20,6 +20,7 @@ import numpy as np
 import records
 from analysis import labels
 from records import MANIFEST_FILE, RECORD_FILE, TRAJECTORY_FILE, RecordError, TrialKey
+from records.compact import NearContacts
 
 __all__ = [
     "CONTACT_MARGIN",
@@ -48,31 +49,6 @@ CONTACT_MARGIN = 0.1
 
 Twice the S8 collision distance (0.05 m): the audit can judge every collision from the kept
 sub-steps as long as the record's collision distance is below this margin."""
-
-
-@dataclass(frozen=True)
-class NearContacts:
-    """The sub-steps of a trial where the robot came closer to the human than ``margin`` (S8).
-
-    Everything the safety audit needs, from a full :class:`records.Trajectory` (``margin =
-    inf``: every judged sub-step) or from a compact record (``margin =``
-    :data:`CONTACT_MARGIN`). Sample arrays have one row per kept sub-step, in (step, sub-step)
-    order: ``step`` (m,) int, ``substep`` (m,) int in 1..S, ``human_position``,
-    ``human_velocity``, ``robot_position``, ``robot_velocity`` (m, 2). ``step_min_distance``
-    (n_steps,) is the exact minimum distance over sub-steps 1..S of each step (kept or not);
-    ``time`` (S + 1,) the time within a step.
-    """
-
-    margin: float
-    n_steps: int
-    time: np.ndarray
-    step_min_distance: np.ndarray
-    step: np.ndarray
-    substep: np.ndarray
-    human_position: np.ndarray
-    human_velocity: np.ndarray
-    robot_position: np.ndarray
-    robot_velocity: np.ndarray
 
 
 @dataclass(frozen=True, kw_only=True)

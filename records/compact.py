@@ -25,7 +25,7 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TypedDict
+from typing import Any
 
 import numpy as np
 
@@ -45,10 +45,17 @@ CONTACT_ARRAYS = ("human_position", "human_velocity", "robot_position", "robot_v
 """The (m, 2) state arrays of a trial's ``contacts`` object, one row per kept sub-step."""
 
 
-class StoredContacts(TypedDict):
-    """A trial line's ``contacts`` object, decoded and shape-checked (docs/records.md).
+@dataclass(frozen=True)
+class NearContacts:
+    """The sub-steps of a trial where the robot came closer to the human than ``margin`` (S8).
 
-    The fields of :class:`analysis.records.NearContacts`, which is built from it.
+    Everything the safety audit needs, from a full :class:`records.Trajectory` (``margin =
+    inf``: every judged sub-step) or from a compact record (``margin =``
+    :data:`analysis.records.CONTACT_MARGIN`). Sample arrays have one row per kept sub-step, in
+    (step, sub-step) order: ``step`` (m,) int, ``substep`` (m,) int in 1..S, ``human_position``,
+    ``human_velocity``, ``robot_position``, ``robot_velocity`` (m, 2). ``step_min_distance``
+    (n_steps,) is the exact minimum distance over sub-steps 1..S of each step (kept or not);
+    ``time`` (S + 1,) the time within a step.
     """
 
     margin: float
@@ -74,7 +81,7 @@ class CompactTrial:
     (outputs name it as they named it in the raw directory)."""
     stored_in: Path
     """The condition file that holds it."""
-    contacts: StoredContacts | None
+    contacts: NearContacts | None
     """The near contacts (None for a failed trial, or if its trajectory was unreadable)."""
     trajectory_problem: str | None
     """Why the raw ``trajectory.npz`` could not be read, or None."""
@@ -138,7 +145,7 @@ def _array(value: Any, shape: tuple[int, ...], dtype: type, where: str, path: Pa
 
 def decode_contacts(
     data: Any, shared_time: np.ndarray | None, path: Path, where: str
-) -> StoredContacts:
+) -> NearContacts:
     """Parse a trial line's ``contacts`` object.
 
     Parameters
@@ -152,7 +159,7 @@ def decode_contacts(
 
     Returns
     -------
-    StoredContacts
+    NearContacts
         The near contacts' fields.
 
     Raises
@@ -184,7 +191,7 @@ def decode_contacts(
         times = shared_time
     else:
         raise RecordError(path, f"{where}: no 'time' in the contacts nor in the header")
-    return StoredContacts(
+    return NearContacts(
         margin=margin,
         n_steps=n_steps,
         time=times,

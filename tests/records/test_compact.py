@@ -124,11 +124,11 @@ def test_each_trial_is_the_record_that_was_compacted(written: Path) -> None:
     first, second, failed = found.trials
     assert first.path == written / "env1/indep/ca/trial_00/record.json"
     assert first.contacts is not None and second.contacts is not None
-    np.testing.assert_array_equal(first.contacts["time"], TIME)  # the header's
-    np.testing.assert_array_equal(second.contacts["time"], [0.0, 0.25, 1.0])  # its own
-    assert first.contacts["step"].dtype.kind == "i" and first.contacts["n_steps"] == 3
-    assert first.contacts["robot_position"].shape == (2, 2)
-    np.testing.assert_array_equal(first.contacts["step_min_distance"], [0.3, 0.04, 0.2])
+    np.testing.assert_array_equal(first.contacts.time, TIME)  # the header's
+    np.testing.assert_array_equal(second.contacts.time, [0.0, 0.25, 1.0])  # its own
+    assert first.contacts.step.dtype.kind == "i" and first.contacts.n_steps == 3
+    assert first.contacts.robot_position.shape == (2, 2)
+    np.testing.assert_array_equal(first.contacts.step_min_distance, [0.3, 0.04, 0.2])
     assert second.trajectory_problem == "trajectory.npz: is missing"
     assert failed.contacts is None and failed.trajectory_problem is None
     assert found.problems == ((written / "env1/indep/ca/trial_03/record.json", "torn"),)
