@@ -128,11 +128,12 @@ def ray_head() -> Iterator[dict[str, str]]:
 def test_tiny_sweep_on_a_ray_cluster(ray_head: dict[str, str], tmp_path: Path) -> None:
     results = tmp_path / "results"
     proc = run_sweep(results, "hydra/launcher=ray_cluster", cwd=tmp_path, env=ray_head)
-    records = assert_all_ok(results, TINY_KEYS)
+    assert_all_ok(results, TINY_KEYS)
     s = summary(results)
     assert (s["n_ok"], s["n_failed"], s["workers"]) == (4, 0, 2), proc.stdout
-    # The trials ran in Ray's worker processes, not in the driver.
-    assert len({r["provenance"]["started_at"] for r in records.values()}) == 4
+    # workers == 2 is the head's --num-cpus: the launcher sized the sweep by asking the cluster.
+    # (A check that the 4 trials had distinct start times was dropped: it proved nothing about
+    # where they ran and failed when two started in the same millisecond.)
 
 
 def test_ray_sweep_resolves_a_relative_results_dir_like_the_driver(
