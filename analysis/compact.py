@@ -63,6 +63,7 @@ from analysis.records import (
     relative_path,
 )
 from analysis.safety import positive_number, safety_parameters
+from records.checks import canonical_json as _canonical
 from records.compact import (
     CONDITION_SUFFIX,
     CONTACT_ARRAYS,
@@ -75,7 +76,6 @@ from records.compact import (
     is_compact,
     read_compact,
 )
-from records.compact import canonical_json as _canonical
 from records.compact import read_condition_file as read_trials
 
 DROPPED_STEP_FIELDS: tuple[tuple[str, ...], ...] = (

@@ -53,11 +53,17 @@ def _json_default(obj: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(obj).__name__}")
 
 
+def canonical_json(value: Any) -> str:
+    """The canonical JSON text of a config or part of one: sorted keys, separators ``,`` and
+    ``:``, numpy values as their Python equivalents. What :func:`config_hash` hashes, what
+    :func:`common_config` compares and what the compact form writes (:mod:`records.compact`)."""
+    return json.dumps(value, sort_keys=True, separators=(",", ":"), default=_json_default)
+
+
 def config_hash(config: Mapping[str, Any]) -> str:
     """SHA-256 of the canonical JSON of a resolved config, :data:`BOOKKEEPING_KEYS` left out."""
     relevant = {k: v for k, v in config.items() if k not in BOOKKEEPING_KEYS}
-    text = json.dumps(relevant, sort_keys=True, separators=(",", ":"), default=_json_default)
-    return hashlib.sha256(text.encode()).hexdigest()
+    return hashlib.sha256(canonical_json(relevant).encode()).hexdigest()
 
 
 def flatten(config: Any, prefix: str = "") -> dict[str, Any]:
@@ -83,15 +89,13 @@ def common_config(configs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     dict
         Key -> value.
     """
-
-    def text(value: Any) -> str:
-        return json.dumps(value, sort_keys=True, separators=(",", ":"), default=_json_default)
-
     first = configs[0]
     return {
         key: first[key]
         for key in sorted(first)
-        if all(key in c and text(c[key]) == text(first[key]) for c in configs[1:])
+        if all(
+            key in c and canonical_json(c[key]) == canonical_json(first[key]) for c in configs[1:]
+        )
     }
 
 

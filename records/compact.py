@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from records.checks import canonical_json
 from records.codec import RecordError
 from records.schema import TrialRecord
 
@@ -103,11 +104,6 @@ class CompactRecords:
 
 # --------------------------------------------------------------------------------------------
 # The config digest
-
-
-def canonical_json(value: Any) -> str:
-    """The canonical JSON text of the format: sorted keys, separators ``,`` and ``:``."""
-    return json.dumps(value, sort_keys=True, separators=(",", ":"))
 
 
 def config_digest(config: Mapping[str, Any]) -> str:
