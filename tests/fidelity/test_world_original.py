@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 import glob
 import itertools
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -22,7 +23,7 @@ import numpy as np
 import pytest
 
 from envs2d.dataset import DatasetParams, initial_dataset
-from envs2d.world import World, WorldParams
+from envs2d.world import StepTrajectory, World, WorldParams
 from pipeline.loop.execution import original_robot_step
 from pipeline.method.metrics import hermite_path, judge_step_original
 from pipeline.method.safety import SafetyParams, impact_potential
@@ -48,16 +49,9 @@ def _world(settings: TrialSettings, noise: float | None = None) -> World:
     return World(settings.environment, settings.behaviour, np.random.default_rng(0), params)
 
 
-def test_thirteen_traces_are_there() -> None:
-    assert len(TRACES) == 13
-
-
-@pytest.mark.parametrize("name", TRACES)
-def test_robot_execution_replays_the_original(name: str) -> None:
-    """ORIGINAL 2.4: float32 u as a constant acceleration, then clipping. The original
-    integrates the robot with odeint (tolerances 1.5e-8: its end states carry up to 7e-8 of
-    integration error, measured); we move it exactly."""
-    trace = load(name)
+def _replay(trace: dict[str, Any]) -> Iterator[tuple[dict[str, Any], StepTrajectory]]:
+    """Every recorded transition of an original trace, replayed without noise from its recorded
+    start state with the original's robot execution (ORIGINAL 2.4): (the step, our trajectory)."""
     settings = _settings(ENVS[trace["env"]], HUMANS[trace["behaviour"]])
     robot = settings.planner.robot
     world = _world(settings, noise=0.0)
@@ -67,7 +61,19 @@ def test_robot_execution_replays_the_original(name: str) -> None:
             control, robot.position_bounds, robot.velocity_bound, settings.world.clip_margin
         )
         world.reset(step["cur_pH"], step["cur_vH"], step["cur_pR"], step["cur_vR"])
-        trajectory = world.step(step["cur_vR"], robot_acceleration=acceleration, robot_box=box)
+        yield step, world.step(step["cur_vR"], robot_acceleration=acceleration, robot_box=box)
+
+
+def test_thirteen_traces_are_there() -> None:
+    assert len(TRACES) == 13
+
+
+@pytest.mark.parametrize("name", TRACES)
+def test_robot_execution_replays_the_original(name: str) -> None:
+    """ORIGINAL 2.4: float32 u as a constant acceleration, then clipping. The original
+    integrates the robot with odeint (tolerances 1.5e-8: its end states carry up to 7e-8 of
+    integration error, measured); we move it exactly."""
+    for step, trajectory in _replay(load(name)):
         np.testing.assert_allclose(trajectory.robot_position[-1], step["next_pR"], atol=2e-7)
         np.testing.assert_allclose(trajectory.robot_velocity[-1], step["next_vR"], atol=2e-7)
 
@@ -156,17 +162,7 @@ def test_human_velocity_replays_the_original(name: str) -> None:
     Hermite collision judging and the next step's plan). The positions' residuals are the noise:
     their spread is ``noise_sigma`` (checked over all traces together below).
     """
-    trace = load(name)
-    settings = _settings(ENVS[trace["env"]], HUMANS[trace["behaviour"]])
-    robot = settings.planner.robot
-    world = _world(settings, noise=0.0)
-    for step in trace["iterations"][:-1]:
-        control = np.array(step["us_1_T_opt"][0]) if step["init_safe"] else np.zeros(2)
-        acceleration, box = original_robot_step(
-            control, robot.position_bounds, robot.velocity_bound, settings.world.clip_margin
-        )
-        world.reset(step["cur_pH"], step["cur_vH"], step["cur_pR"], step["cur_vR"])
-        trajectory = world.step(step["cur_vR"], robot_acceleration=acceleration, robot_box=box)
+    for step, trajectory in _replay(load(name)):
         np.testing.assert_allclose(trajectory.human_velocity[-1], step["next_vH"], atol=1e-6)
 
 
@@ -177,17 +173,7 @@ def test_human_position_residuals_are_the_noise() -> None:
     increment over 1 s is, i.e. the same noise magnitude as our sub-step draws."""
     residuals: dict[tuple[float, float], np.ndarray] = {}
     for name in TRACES:
-        trace = load(name)
-        settings = _settings(ENVS[trace["env"]], HUMANS[trace["behaviour"]])
-        robot = settings.planner.robot
-        world = _world(settings, noise=0.0)
-        for step in trace["iterations"][:-1]:
-            control = np.array(step["us_1_T_opt"][0]) if step["init_safe"] else np.zeros(2)
-            acceleration, box = original_robot_step(
-                control, robot.position_bounds, robot.velocity_bound, settings.world.clip_margin
-            )
-            world.reset(step["cur_pH"], step["cur_vH"], step["cur_pR"], step["cur_vR"])
-            end = world.step(step["cur_vR"], robot_acceleration=acceleration, robot_box=box)
+        for step, end in _replay(load(name)):
             residual = np.array(step["next_pH"]) - end.human_position[-1]
             residuals[tuple(np.round(residual, 9))] = residual
     values = np.array(list(residuals.values()))
