@@ -4,10 +4,12 @@ from __future__ import annotations
 
 import itertools
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pandas as pd
 import pytest
+from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from analysis import figures
@@ -38,13 +40,20 @@ def test_labels_of_nested_ellipses_with_close_centres_do_not_overlap() -> None:
         assert np.min(np.linalg.norm(outline - label, axis=1)) < 1e-12
 
 
-def test_fig4_view_holds_every_ellipsoid(sweep: synthetic.Sweep) -> None:
+def _default_fig4(sweep: synthetic.Sweep) -> tuple[Any, Any, Any, Figure]:
+    """Fig. 4 of the snapshot the analysis chooses by default: CASI (0.6) and CA records, the
+    snapshot and the figure."""
     collection = gather(sweep.root)
     snapshot = choose_snapshot(collection)
     assert snapshot is not None
     casi = collection.records[TrialKey(snapshot.env, snapshot.human, "casi_06", snapshot.trial)]
     ca = collection.records[TrialKey(snapshot.env, snapshot.human, "ca", snapshot.trial)]
     fig, _ = fig4_snapshot(casi, ca, snapshot)
+    return casi, ca, snapshot, fig
+
+
+def test_fig4_view_holds_every_ellipsoid(sweep: synthetic.Sweep) -> None:
+    casi, ca, snapshot, fig = _default_fig4(sweep)
     low, high = snapshot_extent((casi, ca), (snapshot.step, snapshot.step))
     for ax, record in zip(fig.axes[:2], (casi, ca), strict=True):
         assert ax.get_xlim() == pytest.approx((low, high))
@@ -160,12 +169,7 @@ def test_fig4_explains_its_titles_and_its_squares(sweep: synthetic.Sweep) -> Non
     """Issue 17: "CA: plan stop" and the small coloured squares were not explained."""
     from analysis.figures import PLAN_STATUS_TEXT
 
-    collection = gather(sweep.root)
-    snapshot = choose_snapshot(collection)
-    assert snapshot is not None
-    casi = collection.records[TrialKey(snapshot.env, snapshot.human, "casi_06", snapshot.trial)]
-    ca = collection.records[TrialKey(snapshot.env, snapshot.human, "ca", snapshot.trial)]
-    fig, _ = fig4_snapshot(casi, ca, snapshot)
+    casi, ca, snapshot, fig = _default_fig4(sweep)
     for ax, record in zip(fig.axes[:2], (casi, ca), strict=True):
         status = record.steps[snapshot.step].plan_status
         assert ax.get_title().endswith(PLAN_STATUS_TEXT[status]), ax.get_title()
