@@ -24,7 +24,7 @@ from pathlib import Path
 import pytest
 
 from hydra_plugins.casi_ray_launcher.launcher import RayClusterLauncher, redirect_problem
-from tests.pipeline.sweeping import TINY_KEYS, assert_all_ok, run_sweep, summary
+from tests.pipeline.sweeping import TINY_KEYS, assert_all_ok, process_stats, run_sweep, summary
 
 RAY_START_TIMEOUT_S = 120
 #: Environment of the head and of the drivers that connect to it. Ray's own switch
@@ -42,19 +42,11 @@ def _free_port() -> int:
 
 def _session_pids(session: int) -> list[int]:
     """Processes of one session: the ones the head's ``ray start`` made (and nothing else)."""
-    pids = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-        except OSError:
-            continue
-        # Fields after the command name "(...)": state ppid pgrp session ...
-        fields = stat.rsplit(")", 1)[1].split()
-        if int(fields[3]) == session and int(entry.name) != os.getpid():
-            pids.append(int(entry.name))
-    return pids
+    return [
+        pid
+        for pid, _, fields in process_stats()
+        if int(fields[3]) == session and pid != os.getpid()
+    ]
 
 
 def _stop_session(session: int, grace_s: float = 3.0) -> None:

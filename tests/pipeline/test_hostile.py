@@ -41,6 +41,7 @@ from tests.pipeline.sweeping import (
     SWEEP_TIMEOUT_S,
     TINY_KEYS,
     assert_unchanged,
+    process_stats,
     read_records,
     run_command,
     run_sweep,
@@ -162,18 +163,11 @@ def test_a_trial_link_leading_outside_is_one_line_for_a_single_trial(
 
 def _group_members(pgid: int) -> list[str]:
     """``pid command`` of every live process of process group ``pgid`` (zombies left out)."""
-    out = []
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-        except OSError:
-            continue
-        fields = stat[stat.rindex(")") + 2 :].split()
-        if int(fields[2]) == pgid and fields[0] != "Z":
-            out.append(f"{entry.name} {stat[stat.index('(') + 1 : stat.rindex(')')]}")
-    return out
+    return [
+        f"{pid} {name}"
+        for pid, name, fields in process_stats()
+        if int(fields[2]) == pgid and fields[0] != "Z"
+    ]
 
 
 @pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
