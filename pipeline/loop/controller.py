@@ -85,7 +85,7 @@ class SafeController:
         )
         self._warm_guess: np.ndarray | None = None  # None: the human-free QP (S6.1)
         self._solves = {True: 0, False: 0}  # compiled -> solves (PlanTime depends on it, S6.1)
-        self._reasons: list[str] = []
+        self._interpreted_reason = ""  # why the last interpreted solve was interpreted
         self._last_planner: Planner | None = None
 
     def planner(self) -> Planner:
@@ -110,7 +110,7 @@ class SafeController:
         self._solves[result.compiled] += 1
         self._last_planner = planner
         if not result.compiled:
-            self._reasons.append(planner.interpreted_reason())
+            self._interpreted_reason = planner.interpreted_reason()
         control, plan_status = self._receding.step(result)
         if self.settings.planner.solver.warm_start:  # S6.1 option
             self._warm_guess = self._receding.shifted().ravel()
@@ -131,9 +131,8 @@ class SafeController:
         The reason is that of the last interpreted solve: the state the trial ended in (a
         background build still running, or finished during the trial).
         """
-        reasons, last = self._reasons, self._last_planner
-        reason = reasons[-1] if reasons else ""
-        if reasons and last is not None and not last.compiled:
+        reason, last = self._interpreted_reason, self._last_planner
+        if self._solves[False] and last is not None and not last.compiled:
             reason = last.interpreted_reason()
         return records.NlpEvaluation(
             compiled_steps=self._solves[True],
