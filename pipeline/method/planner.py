@@ -573,11 +573,8 @@ class ReducedFormulation:
         self, symbols: _Symbols, trajectory: _Trajectory, robot: RobotParams
     ) -> tuple[list[_Constraint], list[_Constraint]]:
         """The same rows for both: bounds of ``pR^t``, ``vR^t`` and the terminal rest."""
-        positions, velocities = trajectory.positions, trajectory.velocities
-        return (
-            _reduced_robot_rows(robot, positions, velocities),
-            _reduced_robot_rows(robot, positions, velocities),
-        )
+        rows = _reduced_robot_rows(robot, trajectory.positions, trajectory.velocities)
+        return rows, rows
 
     def initial_point(
         self,
@@ -881,7 +878,7 @@ class Planner:
         """The NLP is evaluated from the compiled library (:mod:`pipeline.method.codegen`)."""
         self._codegen_enabled = codegen is not None and codegen.enabled
         self._library: FunctionLibrary | None = None
-        if codegen is not None and codegen.enabled:
+        if codegen is not None and self._codegen_enabled:
             self._library = FunctionLibrary(self.compilable_functions(), codegen)
             self._adopt_compiled()
 

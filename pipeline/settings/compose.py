@@ -14,9 +14,9 @@ from typing import Any, cast
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
+from envs2d.files import CONF_DIR
 from pipeline.settings.config import TrialSettings, build_settings
 
-CONF_DIR = Path(__file__).resolve().parents[2] / "conf"
 #: The paper's planners (conf/planner/): CA and CASI at Omega_max 0.6 and 0.3.
 PLANNERS = ("ca", "casi_06", "casi_03")
 

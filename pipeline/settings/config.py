@@ -36,7 +36,7 @@ from envs2d import validation
 from envs2d.behaviour import HumanBehaviour, load_behaviour
 from envs2d.dataset import DatasetParams
 from envs2d.environment import Environment, load_environment
-from envs2d.files import WORLD_RANGES
+from envs2d.files import CONF_DIR, WORLD_RANGES
 from envs2d.grid import Grid
 from envs2d.validation import (
     ANY_FINITE,
@@ -326,7 +326,7 @@ def read_dataclass(cls: type[Any], mapping: Any, source: str, key: str) -> Any:
 
 
 #: The project's own config directory (named ``conf/...`` in messages).
-PROJECT_CONF = Path(__file__).resolve().parents[2] / "conf"
+PROJECT_CONF = CONF_DIR
 
 
 def searched_dirs(config_sources: Any) -> list[Path]:
