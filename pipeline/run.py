@@ -44,7 +44,7 @@ from omegaconf import DictConfig, OmegaConf  # noqa: E402
 from omegaconf.errors import OmegaConfBaseException  # noqa: E402
 
 import records  # noqa: E402
-from envs2d.files import CONF_DIR, YamlSyntaxError, yaml_error_line  # noqa: E402
+from envs2d.files import YamlSyntaxError, yaml_error_line  # noqa: E402
 from envs2d.validation import ConfigError, closest  # noqa: E402
 from pipeline.campaign import chunks, lock  # noqa: E402
 from pipeline.campaign.runner import (  # noqa: E402
@@ -57,6 +57,7 @@ from pipeline.campaign.runner import (  # noqa: E402
     trial_line,
 )
 from pipeline.loop.context import TrialContext  # noqa: E402
+from pipeline.settings.compose import compose_config  # noqa: E402
 from pipeline.settings.config import (  # noqa: E402
     TrialSettings,
     blame,
@@ -271,15 +272,6 @@ def _yaml_error(error: BaseException) -> yaml.YAMLError | None:
     return None
 
 
-def config_keys(node: Any, dotted: str) -> list[str] | None:
-    """The keys of the mapping at ``dotted`` in plain config data (None if there is none)."""
-    for part in [p for p in dotted.split(".") if p]:
-        if not isinstance(node, Mapping) or part not in node:
-            return None
-        node = node[part]
-    return [str(k) for k in node] if isinstance(node, Mapping) else None
-
-
 def closest_key(tree: Mapping[str, Any], key: str) -> str | None:
     """The existing dotted key closest to ``key`` (``loop.max_step`` -> ``loop.max_steps``).
 
@@ -318,14 +310,11 @@ def closest_key(tree: Mapping[str, Any], key: str) -> str | None:
 def suggest_key(key: str) -> str | None:
     """:func:`closest_key` in the default config composed from ``conf/`` (None on any failure:
     a suggestion must never hide the error it decorates)."""
-    from hydra import compose, initialize_config_dir
     from hydra.core.global_hydra import GlobalHydra
 
     try:
         GlobalHydra.instance().clear()
-        with initialize_config_dir(config_dir=str(CONF_DIR), version_base="1.3"):
-            cfg = compose(config_name="config", return_hydra_config=True)
-        tree = cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=False))
+        tree = compose_config(with_hydra=True)
     except Exception:  # best effort, see the docstring
         return None
     return closest_key(tree, key)

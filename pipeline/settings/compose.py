@@ -21,7 +21,9 @@ from pipeline.settings.config import TrialSettings, build_settings
 PLANNERS = ("ca", "casi_06", "casi_03")
 
 
-def compose_config(overrides: Sequence[str] = (), conf_dir: Path = CONF_DIR) -> dict[str, Any]:
+def compose_config(
+    overrides: Sequence[str] = (), conf_dir: Path = CONF_DIR, *, with_hydra: bool = False
+) -> dict[str, Any]:
     """The resolved config of one trial as plain data (no ``hydra`` node).
 
     Parameters
@@ -30,10 +32,15 @@ def compose_config(overrides: Sequence[str] = (), conf_dir: Path = CONF_DIR) -> 
         Command-line style overrides (``planner=ca``, ``world.noise_sigma=0``).
     conf_dir : Path
         The config folder holding ``config.yaml`` (the project's ``conf/`` by default).
+    with_hydra : bool
+        Keep the ``hydra`` node, unresolved (its interpolations need Hydra's runtime): the
+        whole tree of keys a user can override.
     """
     with initialize_config_dir(config_dir=str(conf_dir), version_base="1.3"):
-        cfg = compose(config_name="config", overrides=list(overrides))
-    return cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=True))
+        cfg = compose(
+            config_name="config", overrides=list(overrides), return_hydra_config=with_hydra
+        )
+    return cast(dict[str, Any], OmegaConf.to_container(cfg, resolve=not with_hydra))
 
 
 def compose_settings(overrides: list[str]) -> TrialSettings:
