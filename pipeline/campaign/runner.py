@@ -53,16 +53,22 @@ def overwrite_problem(settings: TrialSettings, found: records.TrialCheck) -> str
 
 
 def run_one(
-    settings: TrialSettings, skip_done: bool = True, context: TrialContext | None = None
+    settings: TrialSettings,
+    skip_done: bool = True,
+    context: TrialContext | None = None,
+    found: records.TrialCheck | None = None,
 ) -> dict[str, Any]:
     """Run a trial unless an ``ok`` record of the same config exists (and ``skip_done``).
 
     ``context`` holds the planners and initial models the trial shares with the other trials
     of its owner (:class:`pipeline.loop.context.TrialContext`; default: a fresh one).
+    ``found`` is the trial folder's check when the caller has just made it (default: made
+    here).
     """
     directory = rec.trial_dir(settings)
     if skip_done:
-        found = records.check_trial(directory, settings.key)
+        if found is None:
+            found = records.check_trial(directory, settings.key)
         if found.state == "ok" and overwrite_problem(settings, found) is None:
             return {"status": "skipped", "dir": str(directory)}
     started_at, started = utc_now(), time.perf_counter()
@@ -144,7 +150,7 @@ def run_single(settings: TrialSettings, skip_done: bool, overwrite: bool) -> dic
             )
         if found.state == "invalid":
             log.warning("recomputing %s: %s", settings.key, found.reason)
-        return run_one(settings, skip_done)
+        return run_one(settings, skip_done, found=found)
 
 
 def trial_line(result: Mapping[str, Any]) -> str:
