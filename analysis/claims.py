@@ -13,6 +13,7 @@ with n = ... pairs" (:func:`undecidable_verdict`): no data of that size could su
 
 from __future__ import annotations
 
+import typing
 from collections.abc import Collection, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -330,26 +331,21 @@ def evaluate_claims(
     # A claim is as weak as its weakest comparison: not testable, then not supported, then
     # cannot be decided (the largest bound named), then supported.
     verdicts: dict[str, str] = {}
+    bounds: dict[str, float] = {}  # the smallest attainable p an undecidable verdict names
     for row in rows:
         claim_id = str(row["claim_id"])
         current = verdicts.get(claim_id, SUPPORTED)
-        verdict = str(row["verdict"])
+        verdict, floor = str(row["verdict"]), float(typing.cast(float, row["min_attainable_p"]))
         if NOT_TESTABLE in (verdict, current):
             verdicts[claim_id] = NOT_TESTABLE
         elif NOT_SUPPORTED in (verdict, current):
             verdicts[claim_id] = NOT_SUPPORTED
-        elif is_undecidable(verdict) and (
-            not is_undecidable(current) or _bound(verdict) > _bound(current)
-        ):
+        elif is_undecidable(verdict) and (not is_undecidable(current) or floor > bounds[claim_id]):
             verdicts[claim_id] = verdict
+            bounds[claim_id] = floor
         else:
             verdicts[claim_id] = current
     return [ClaimCheck(**row, claim_verdict=verdicts[str(row["claim_id"])]) for row in rows]  # type: ignore[arg-type]
-
-
-def _bound(verdict: str) -> float:
-    """The smallest attainable p named by an :func:`undecidable_verdict`."""
-    return float(verdict.rsplit(" ", 1)[1].rstrip(")"))
 
 
 def claims_frame(checks: Sequence[ClaimCheck], note: str) -> pd.DataFrame:
