@@ -59,7 +59,6 @@ from analysis.collect import (
     list_files,
     trials_frame,
     write_csv,
-    write_trials_csv,
 )
 from analysis.figures import (
     choose_snapshot,
@@ -313,7 +312,7 @@ def run(args: argparse.Namespace, command: str) -> int:
     progress(f"{len(collection.records)} records read; tables and signed-rank tests")
     note = collection.completeness.sentence()
     trials = trials_frame(collection)
-    write_trials_csv(trials, out_dir / "trials.csv")
+    write_csv(trials, out_dir / "trials.csv")
     layout = layout_from(trials)
     table = table2_frame(trials, layout, collection.expected_per_cell())
     write_table2(table, layout, note, out_dir)

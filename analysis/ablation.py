@@ -48,7 +48,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.claims import evaluate_claims
-from analysis.collect import InputError, gather, trials_frame, write_csv, write_trials_csv
+from analysis.collect import InputError, gather, trials_frame, write_csv
 from analysis.compare import POOLED, compare_runs, load_run, shared_metrics
 from analysis.stats import pooled_tests
 from analysis.tables import human_label, order_planners, planner_label
@@ -72,7 +72,7 @@ def summarise(runs: Path, summaries: Path) -> list[Path]:
         frame = trials_frame(gather(run, exclude=[run / "report"]))
         summaries.mkdir(parents=True, exist_ok=True)
         # Exact: the summaries are the report's input, its tests must see the records' values.
-        written.append(write_trials_csv(frame, summaries / f"{run.name}.csv", exact=True))
+        written.append(write_csv(frame, summaries / f"{run.name}.csv", exact=True))
     if not written:
         raise InputError(f"{runs} holds no run directory")
     return written
@@ -108,7 +108,7 @@ def baseline(records: Path, path: Path, envs: Sequence[str]) -> Path:
     subset = _subset(frame, envs)
     if subset.empty:
         raise InputError(f"{records}: no trial in {', '.join(envs)}")
-    return write_trials_csv(subset, path, exact=True)
+    return write_csv(subset, path, exact=True)
 
 
 def _commits(trials: pd.DataFrame) -> list[str]:

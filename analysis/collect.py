@@ -540,26 +540,6 @@ def write_csv(frame: pd.DataFrame, path: Path, exact: bool = False) -> Path:
     return path
 
 
-def write_trials_csv(frame: pd.DataFrame, path: Path, exact: bool = False) -> Path:
-    """Write the trial table.
-
-    Parameters
-    ----------
-    frame
-        Output of :func:`trials_frame`.
-    path
-        Target file.
-    exact
-        Every digit of every float (:func:`write_csv`).
-
-    Returns
-    -------
-    Path
-        ``path``.
-    """
-    return write_csv(frame, path, exact)
-
-
 class InputError(Exception):
     """The input directory cannot be analysed; the message names the directory or files."""
 

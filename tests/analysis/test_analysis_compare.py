@@ -10,7 +10,7 @@ import pytest
 from scipy import stats
 
 from analysis import ablation, compare
-from analysis.collect import write_trials_csv
+from analysis.collect import write_csv
 from tests.analysis import synthetic
 
 
@@ -124,7 +124,7 @@ def test_ablation_report_is_built_from_its_own_summaries_alone(
         "switch_b": _trials({}),
     }
     for name, frame in profiles.items():
-        write_trials_csv(frame, summaries / f"{name}.csv", exact=True)
+        write_csv(frame, summaries / f"{name}.csv", exact=True)
     out = tmp_path / "out"
     arguments = ["report", str(tmp_path / "ablation"), "--out", str(out), "--trials", "48"]
     assert ablation.main(arguments) == 0
