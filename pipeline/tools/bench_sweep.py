@@ -35,7 +35,7 @@ import sys
 import tempfile
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -107,9 +107,10 @@ class SweepMeasurement:
         return 1.0 - sum(self.trial_walls) / self.worker_s
 
 
-def _children(pid: int) -> list[int]:
-    """Every descendant of ``pid`` (a scan of /proc; Linux only)."""
-    parents: dict[int, int] = {}
+def process_stats() -> Iterator[tuple[int, str, list[str]]]:
+    """Every live process of this machine as (pid, command name, the fields of
+    ``/proc/PID/stat`` after the name: state, ppid, pgrp, session, ...); Linux only. A process
+    that ends during the scan is left out."""
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
@@ -117,8 +118,14 @@ def _children(pid: int) -> list[int]:
             stat = (entry / "stat").read_text()
         except OSError:
             continue
-        # "pid (comm) state ppid ...": comm may hold spaces, so split after the last ')'.
-        parents[int(entry.name)] = int(stat.rsplit(")", 1)[1].split()[1])
+        # "pid (comm) state ppid ...": the name may hold spaces and ")", so split at the last.
+        name, _, rest = stat[stat.index("(") + 1 :].rpartition(")")
+        yield int(entry.name), name, rest.split()
+
+
+def _children(pid: int) -> list[int]:
+    """Every descendant of ``pid`` (a scan of /proc; Linux only)."""
+    parents = {child: int(fields[1]) for child, _, fields in process_stats()}
     out, frontier = [], [pid]
     while frontier:
         parent = frontier.pop()

@@ -6,7 +6,7 @@ import json
 import os
 import subprocess
 import sys
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -26,22 +26,6 @@ CONF = REPO / "conf"
 TINY_KEYS = tuple(
     ("env1", "indep", planner, trial) for planner in ("ca", "casi_06") for trial in (0, 1)
 )
-
-
-def process_stats() -> Iterator[tuple[int, str, list[str]]]:
-    """Every live process of this machine as (pid, command name, the fields of
-    ``/proc/PID/stat`` after the name: state, ppid, pgrp, session, ...); Linux only. A process
-    that ends during the scan is left out."""
-    for entry in Path("/proc").iterdir():
-        if not entry.name.isdigit():
-            continue
-        try:
-            stat = (entry / "stat").read_text()
-        except OSError:
-            continue
-        # "pid (comm) state ppid ...": the name may hold spaces and ")", so split at the last.
-        name, _, rest = stat[stat.index("(") + 1 :].rpartition(")")
-        yield int(entry.name), name, rest.split()
 
 
 def tiny_trial_dir(results: Path, planner: str, trial: int) -> Path:

@@ -24,7 +24,8 @@ from pathlib import Path
 import pytest
 
 from hydra_plugins.casi_ray_launcher.launcher import RayClusterLauncher, redirect_problem
-from tests.pipeline.sweeping import TINY_KEYS, assert_all_ok, process_stats, run_sweep, summary
+from pipeline.tools.bench_sweep import process_stats
+from tests.pipeline.sweeping import TINY_KEYS, assert_all_ok, run_sweep, summary
 
 RAY_START_TIMEOUT_S = 120
 #: Environment of the head and of the drivers that connect to it. Ray's own switch

@@ -27,6 +27,7 @@ from pipeline.campaign import runner as pipeline_run
 from pipeline.campaign.provenance import git_state
 from pipeline.campaign.status import format_status, sweep_status
 from pipeline.settings.config import SettingsError, TrialSettings
+from pipeline.tools.bench_sweep import process_stats
 from records import (
     LOCK_FILE,
     MANIFEST_FILE,
@@ -41,7 +42,6 @@ from tests.pipeline.sweeping import (
     SWEEP_TIMEOUT_S,
     TINY_KEYS,
     assert_unchanged,
-    process_stats,
     read_records,
     run_command,
     run_sweep,
