@@ -167,6 +167,16 @@ _Validate = Callable[[_Group, int], list[Any]]
 _PREFLIGHT_VALIDATE: _Validate | None = None
 
 
+def _default_signals() -> None:
+    """A pre-flight process's initializer: SIGTERM and SIGINT back to their default actions.
+
+    The fork inherits :func:`_interrupt` from the sweep; the pool ends its idle processes
+    with SIGTERM when the pre-flight is done, and each one printed a SweepInterrupted
+    traceback on its way out."""
+    for number in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(number, signal.SIG_DFL)
+
+
 def _validate_in_child(group: _Group, total: int) -> list[Any] | str:
     """Validate one group in a forked pre-flight process; an error comes back as its message."""
     assert _PREFLIGHT_VALIDATE is not None
@@ -190,7 +200,7 @@ def validate_groups(validate: _Validate, groups: Sequence[_Group], total: int) -
     global _PREFLIGHT_VALIDATE
     _PREFLIGHT_VALIDATE = validate
     try:
-        with multiprocessing.get_context("fork").Pool(processes) as pool:
+        with multiprocessing.get_context("fork").Pool(processes, _default_signals) as pool:
             outcomes = pool.starmap(_validate_in_child, [(g, total) for g in groups], chunksize=1)
     finally:
         _PREFLIGHT_VALIDATE = None

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import os
+import signal
 from collections.abc import Sequence
 from types import ModuleType
 from typing import Any
@@ -48,6 +49,23 @@ def test_groups_are_validated_in_other_processes_in_order() -> None:
         [tuple(job) for _, job in group] for group in _groups()
     ]
     assert os.getpid() not in {pid for group in out for _, pid in group}
+
+
+def _sigterm_action(jobs: Sequence[tuple[int, Sequence[str]]], total: int) -> list[Any]:
+    """Each job's answer is the SIGTERM action of the process that validated it."""
+    return [(tuple(job), signal.getsignal(signal.SIGTERM)) for _, job in jobs]
+
+
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: the pre-flight stays serial")
+def test_pool_processes_end_on_sigterm_without_the_sweeps_handler() -> None:
+    """The pool ends its processes with SIGTERM. Forked inside the sweep, they inherited its
+    handler, and each ending printed a SweepInterrupted traceback (seen after a paper sweep's
+    pre-flight); they must take SIGTERM's default action instead."""
+    sweeper = _sweeper()
+    with sweeper._signals_end_the_sweep():
+        out = sweeper.validate_groups(_sigterm_action, _groups(), N_JOBS)
+        assert signal.getsignal(signal.SIGTERM) is sweeper._interrupt  # the sweep's, here
+    assert {action for group in out for _, action in group} == {signal.SIG_DFL}
 
 
 def test_the_first_invalid_job_is_reported() -> None:
