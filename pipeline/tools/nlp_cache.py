@@ -1,7 +1,12 @@
 """Fill the on-disk NLP cache for a config: every planner kind and GP buffer size it uses,
 compiled in parallel (``make nlp-cache``; docs/performance.md).
 
-    python -m pipeline.tools.nlp_cache build --jobs 2 [OVERRIDES]
+    python -m pipeline.tools.nlp_cache build --jobs 2 [--experiment NAME] [OVERRIDES]
+
+Without ``--experiment`` it builds the paper's planners (``PLANNERS``: CA, CASI (0.6), CASI
+(0.3)); with it, the planners of that experiment's sweep (``hydra.sweeper.params.planner`` of
+``conf/experiment/NAME.yaml``, e.g. ``omega_curve``: one library per Omega_max and GP buffer size,
+since Omega_max is a constant of the compiled NLP, S5), composed with ``experiment=NAME``.
 """
 
 from __future__ import annotations
@@ -9,21 +14,52 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import sys
 import time
 from collections.abc import Sequence
 
+from envs2d.files import CONF_DIR
 from pipeline.method.codegen import FunctionLibrary, compile_all
 from pipeline.method.planner import Planner
-from pipeline.settings.compose import PLANNERS, compose_settings
+from pipeline.settings.compose import PLANNERS, compose_config, compose_settings
 
 
-def planner_libraries(overrides: Sequence[str]) -> list[tuple[str, FunctionLibrary]]:
-    """The library of every planner kind and GP buffer size a config uses (the trial's NLPs).
+class ExperimentError(ValueError):
+    """An experiment whose sweep names no planner."""
+
+
+def experiment_planners(experiment: str) -> tuple[str, ...]:
+    """The planners an experiment sweeps (``hydra.sweeper.params.planner`` of its file).
+
+    Raises
+    ------
+    ExperimentError
+        If ``conf/experiment/<experiment>.yaml`` does not exist or sweeps no ``planner`` axis.
+    """
+    if not (CONF_DIR / "experiment" / f"{experiment}.yaml").is_file():
+        raise ExperimentError(
+            f"--experiment {experiment}: conf/experiment/{experiment}.yaml does not exist"
+        )
+    config = compose_config([f"experiment={experiment}"], with_hydra=True)
+    params = config.get("hydra", {}).get("sweeper", {}).get("params") or {}
+    value = params.get("planner")
+    if not isinstance(value, str) or not value.strip():
+        raise ExperimentError(
+            f"conf/experiment/{experiment}.yaml: hydra.sweeper.params.planner = {value!r}: "
+            "expected a comma-separated list of planners"
+        )
+    return tuple(name.strip() for name in value.split(","))
+
+
+def planner_libraries(
+    overrides: Sequence[str], planners: Sequence[str] = PLANNERS
+) -> list[tuple[str, FunctionLibrary]]:
+    """The library of every planner and GP buffer size a config uses (the trial's NLPs).
 
     Empty when the config turns code generation off.
     """
     out = []
-    for name in PLANNERS:
+    for name in planners:
         settings = compose_settings([f"planner={name}", *overrides])
         if not settings.codegen.enabled:
             return []
@@ -36,7 +72,12 @@ def planner_libraries(overrides: Sequence[str]) -> list[tuple[str, FunctionLibra
 
 def build(args: argparse.Namespace) -> int:
     started = time.perf_counter()
-    libraries = planner_libraries(args.overrides)
+    overrides = list(args.overrides)
+    planners: tuple[str, ...] = PLANNERS
+    if args.experiment is not None:
+        planners = experiment_planners(args.experiment)
+        overrides = [f"experiment={args.experiment}", *overrides]
+    libraries = planner_libraries(overrides, planners)
     if not any(library.available for _, library in libraries):
         print("codegen is off or no C compiler was found: nothing to compile")
         return 0
@@ -64,8 +105,18 @@ def main(argv: list[str] | None = None) -> int:
     commands = parser.add_subparsers(dest="command", required=True)
     one = commands.add_parser("build", help="compile every NLP the planners of a config use")
     one.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="compilers at once")
+    one.add_argument(
+        "--experiment",
+        default=None,
+        help="build the planners this conf/experiment file sweeps (default: the paper's three)",
+    )
     one.add_argument("overrides", nargs="*", help="config overrides, e.g. codegen.flags=[-O1]")
-    return build(parser.parse_args(argv))
+    args = parser.parse_args(argv)
+    try:
+        return build(args)
+    except ExperimentError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":
