@@ -7,6 +7,7 @@ STAMP := $(VENV)/.installed
 # (nproc counts OMP_NUM_THREADS as a limit: asked without it, or every sweep gets one worker.)
 JOBS ?= $(shell env -u OMP_NUM_THREADS -u OMP_THREAD_LIMIT nproc 2>/dev/null || echo 2)
 RESULTS ?= results
+comma := ,
 
 # BLAS/OpenMP threads: one per worker process; parallelism comes from the workers (S9).
 export OMP_NUM_THREADS := 1
@@ -114,6 +115,7 @@ report: $(STAMP) ## Check every committed report against its rebuild from the co
 	@if [ -d $(RESULTS)/ablation/summaries ]; then \
 	  $(ABLATION_CHECK); \
 	fi
+	@$(MAKE) --no-print-directory report-omega-curve
 
 .PHONY: human-unaware
 human-unaware: $(STAMP) ## The earlier human (fidelity.human_plan=unaware) on env1+env2 (540 trials), the "before" of the human's fix (results/human_unaware/)
@@ -161,6 +163,36 @@ report-noise-aware: $(STAMP) ## Check results/noise_aware/report and its pairing
 	$(CHECK) $(RESULTS)/noise_aware/records $(RESULTS)/noise_aware/report
 	$(CHECK) $(RESULTS)/noise_aware/paired \
 	  --writer "analysis.variants $(RESULTS)/noise_aware/paper_baseline_trials.csv $(RESULTS)/noise_aware/records $(NOISE_AWARE_PAIRS)"
+
+# Beyond the paper (docs/extensions.md, S13.4): CASI over Omega_max. The sweep runs only the
+# points the paper's (or the stress test's) run lacks; the analysis checks that the reused trials
+# are the same trials (seeds and configs) and copies their summaries, so the curve's report is a
+# function of results/<curve>/summaries alone. Per-trial summaries are committed, not records.
+# $(call omega_curve,NAME,BASELINE_RUN,BASELINE_PLANNERS)
+define omega_curve
+	$(PY) -m pipeline.tools.nlp_cache build --jobs $(JOBS) --experiment $(1)
+	$(PY) -m pipeline.run -m experiment=$(1) results_dir=$(RESULTS)/$(1)/run hydra.launcher.n_jobs=$(JOBS)
+	$(PY) -m analysis.omega_curve summarise $(RESULTS)/$(1)/run $(RESULTS)/$(1)/summaries \
+	  --baseline $(RESULTS)/$(2)/records --baseline-planners $(3)
+	$(PY) -m analysis.omega_curve report $(RESULTS)/$(1)/summaries --out $(RESULTS)/$(1)/report
+endef
+OMEGA_CURVE_CHECK = $(CHECK) $(RESULTS)/$(1)/report --writer "analysis.omega_curve report $(RESULTS)/$(1)/summaries"
+
+.PHONY: omega-curve
+omega-curve: $(STAMP) ## CASI over Omega_max on the paper's grid: 2250 new trials + the paper's CA/0.3/0.6, summaries and report (results/omega_curve/)
+	$(call omega_curve,omega_curve,paper,ca$(comma)casi_03$(comma)casi_06)
+
+.PHONY: omega-curve-stress
+omega-curve-stress: $(STAMP) ## CASI over Omega_max on the stress grid (H-Lunge-R): 750 new trials + the stress run's, summaries and report (results/omega_curve_stress/)
+	$(call omega_curve,omega_curve_stress,stress,none$(comma)ca$(comma)casi_03$(comma)casi_06)
+
+.PHONY: report-omega-curve
+report-omega-curve: $(STAMP) ## Check results/omega_curve{,_stress}/report against its rebuild from the committed summaries (UPDATE=1 replaces it)
+	@for curve in omega_curve omega_curve_stress; do \
+	  if [ -d $(RESULTS)/$$curve/summaries ]; then \
+	    $(call OMEGA_CURVE_CHECK,$$curve) || exit 1; \
+	  else echo "$(RESULTS)/$$curve/summaries: absent (make $$(echo $$curve | tr _ -) runs it)"; fi; \
+	done
 
 .PHONY: smoke
 smoke: $(STAMP) ## A small sweep (18 trials) and its analysis (results/smoke/)
