@@ -204,12 +204,16 @@ def _planner_rows(collection: Collection, source: str, keep: Sequence[str] | Non
 def summarise(
     run: Path, summaries: Path, base: Path | None, planners: Sequence[str] = BASELINE_PLANNERS
 ) -> list[Path]:
-    """Write the curve's summaries (module docstring; I/O). Returns the files written."""
+    """Write the curve's summaries (module docstring; I/O). Returns the files written.
+
+    Everything is read and checked before the first file is written, so a refused baseline
+    leaves ``summaries`` as it was.
+    """
     curve = gather(run, exclude=[run / "report"])
     frame = trials_frame(curve)
     if frame.empty or not (frame["status"] == "ok").any():
         raise InputError(f"{run}: no ok trial")
-    written = [write_csv(frame, summaries / CURVE_FILE, exact=True)]
+    tables = {CURVE_FILE: frame}
     rows = _planner_rows(curve, str(run), None)
     collections = [curve]
     if base is not None:
@@ -223,22 +227,23 @@ def summarise(
                 table["planner"], table["env"], table["human"], table["trial"], strict=True
             )
         ]
-        written.append(write_csv(table.loc[keep], summaries / BASELINE_FILE, exact=True))
+        tables[BASELINE_FILE] = table.loc[keep]
+        known = {row["planner"] for row in rows}
         rows += [
-            r
-            for r in _planner_rows(baseline, str(base), planners)
-            if r["planner"] not in {x["planner"] for x in rows}
+            r for r in _planner_rows(baseline, str(base), planners) if r["planner"] not in known
         ]
         collections.append(baseline)
-    written.append(write_csv(pd.DataFrame(rows), summaries / PLANNERS_FILE, exact=True))
+    tables[PLANNERS_FILE] = pd.DataFrame(rows)
     humans: dict[str, str] = {}
     for collection in collections:
         for record in collection.ok_records:
             block = record.config.get("human", {})
             humans.setdefault(record.key.human, block.get("label") or record.key.human)
-    behaviours = pd.DataFrame({"human": list(humans), "label": list(humans.values())})
-    written.append(write_csv(behaviours, summaries / BEHAVIOURS_FILE, exact=True))
-    return written
+    tables[BEHAVIOURS_FILE] = pd.DataFrame({"human": list(humans), "label": list(humans.values())})
+    if base is None:  # a baseline of an earlier summarise would pair with this run
+        (summaries / BASELINE_FILE).unlink(missing_ok=True)
+    # Exact: the summaries are the report's input, its tests must see the records' values.
+    return [write_csv(t, summaries / name, exact=True) for name, t in tables.items()]
 
 
 # ------------------------------------------------------------------------------ the report

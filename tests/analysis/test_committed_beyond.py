@@ -14,7 +14,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from analysis.check_report import check_report, compare_text
+from analysis.check_report import check_report, check_written, compare_text
 from analysis.impacts import main as impacts_main
 from analysis.variants import main as variants_main
 
@@ -79,3 +79,20 @@ def test_committed_impacts_of_the_stress_run_are_reproduced(tmp_path: Path) -> N
         committed = RESULTS / "stress" / "impacts" / name
         difference = compare_text(name, committed.read_text(), (tmp_path / name).read_text())
         assert difference is None, difference.describe()
+
+
+@pytest.mark.parametrize("curve", ["omega_curve", "omega_curve_stress"])
+def test_committed_omega_curve_is_reproduced(curve: str) -> None:
+    """`make report-omega-curve`: the committed curve's report is what its committed summaries
+    give (docs/extensions.md). Skipped until the curve has been run and committed."""
+    summaries = RESULTS / curve / "summaries"
+    if not summaries.is_dir():
+        pytest.skip(f"no committed {curve} run: {summaries.relative_to(REPO)} is absent")
+    writer = f"analysis.omega_curve report results/{curve}/summaries"
+    here = Path.cwd()
+    os.chdir(REPO)  # the summaries are named relative to the repository in OMEGA_CURVE.md
+    try:
+        result = check_written(Path("results") / curve / "report", [writer])
+    finally:
+        os.chdir(here)
+    assert result.ok, "\n".join(d.describe() for d in result.differences)
