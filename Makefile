@@ -179,11 +179,11 @@ endef
 OMEGA_CURVE_CHECK = $(CHECK) $(RESULTS)/$(1)/report --writer "analysis.omega_curve report $(RESULTS)/$(1)/summaries"
 
 .PHONY: omega-curve
-omega-curve: $(STAMP) ## CASI over Omega_max on the paper's grid: 2250 new trials + the paper's CA/0.3/0.6, summaries and report (results/omega_curve/)
+omega-curve: $(STAMP) ## CASI over Omega_max on the paper's grid (2250 trials; CA, 0.3, 0.6 reused from results/paper), summaries and report (results/omega_curve/)
 	$(call omega_curve,omega_curve,paper,ca$(comma)casi_03$(comma)casi_06)
 
 .PHONY: omega-curve-stress
-omega-curve-stress: $(STAMP) ## CASI over Omega_max on the stress grid (H-Lunge-R): 750 new trials + the stress run's, summaries and report (results/omega_curve_stress/)
+omega-curve-stress: $(STAMP) ## CASI over Omega_max on the stress grid (750 trials; None, CA, 0.3, 0.6 reused from results/stress), summaries and report (results/omega_curve_stress/)
 	$(call omega_curve,omega_curve_stress,stress,none$(comma)ca$(comma)casi_03$(comma)casi_06)
 
 .PHONY: report-omega-curve

@@ -197,10 +197,16 @@ def test_make_help_counts_the_trials_of_each_experiment_it_names() -> None:
     from pipeline.run import sweep_size
 
     help_text = (REPO / "Makefile").read_text()
-    for target, experiment in (("noise-aware", "noise_aware"), ("stress", "stress")):
+    named = (
+        ("noise-aware", "noise_aware"),
+        ("stress", "stress"),
+        ("omega-curve", "omega_curve"),
+        ("omega-curve-stress", "omega_curve_stress"),
+    )
+    for target, experiment in named:
         line = next(x for x in help_text.splitlines() if x.startswith(f"{target}:"))
         text = (REPO / "conf" / "experiment" / f"{experiment}.yaml").read_text()
         import yaml
 
         params = yaml.safe_load(text)["hydra"]["sweeper"]["params"]
-        assert f"({sweep_size(params)} trials)" in line, line
+        assert f"({sweep_size(params)} trials" in line, line
