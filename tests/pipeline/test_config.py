@@ -27,9 +27,16 @@ def test_the_paper_grid_is_shipped() -> None:
     assert {"ca", "casi_06", "casi_03"} <= set(PLANNERS)
 
 
-@pytest.mark.parametrize(
-    ("env", "human", "planner"), list(itertools.product(ENVS, HUMANS, PLANNERS))
+#: Every environment with every behaviour, and every planner once with each behaviour: the
+#: groups are independent files (a planner file sets only its own block, or ``reachability``),
+#: so the full product (each one a Hydra composition, ~0.3 s) would test nothing more.
+COMBINATIONS = sorted(
+    {(env, human, "casi_06") for env, human in itertools.product(ENVS, HUMANS)}
+    | {("env1", human, planner) for human, planner in itertools.product(HUMANS, PLANNERS)}
 )
+
+
+@pytest.mark.parametrize(("env", "human", "planner"), COMBINATIONS)
 def test_every_combination_builds(env: str, human: str, planner: str) -> None:
     settings = build_settings(compose_plain([f"env={env}", f"human={human}", f"planner={planner}"]))
     assert (settings.key.env, settings.key.human, settings.key.planner) == (env, human, planner)
