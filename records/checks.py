@@ -183,6 +183,7 @@ def summarise(
     """
     collisions = [s.collision for s in steps if s.collision is not None]
     n_safe = sum(1 for c in collisions if c.safe)
+    monitored = [s.protective_stop for s in steps if s.protective_stop is not None]
     return Summary(
         n_itr=int(n_itr),
         reached_goal=bool(reached_goal),
@@ -196,6 +197,7 @@ def summarise(
         containment_velocity_rate=_mean([float(s.contained_velocity) for s in steps]),
         n_initial=int(n_initial),
         wall_time_s=float(wall_time_s),
+        n_protective_stops=sum(monitored) if monitored else None,
     )
 
 
@@ -354,6 +356,11 @@ def record_problems(record: TrialRecord, trajectory: Trajectory | None = None) -
         got, want = getattr(summary, name), getattr(expected, name)
         if _differ(float(got), float(want)):
             out.append(f"summary.{name} is {got} but the steps give {want}")
+    if summary.n_protective_stops != expected.n_protective_stops:
+        out.append(
+            f"summary.n_protective_stops is {summary.n_protective_stops} but the steps give "
+            f"{expected.n_protective_stops}"
+        )
     if trajectory is not None:
         out.extend(_trajectory_problems(record, trajectory))
     out.extend(own_config_problems(record, trajectory))

@@ -235,6 +235,11 @@ class Step:
     stopped crossing or a projection out of the obstacle or a wall). Absent in older records."""
     solver_plan: SolverPlan | None = None
     """Left out by a compact copy."""
+    protective_stop: bool | None = None
+    """SSM (docs/method.md S13.4): the monitor stopped the robot this step (the executed control
+    is the protective stop). Absent for the other planners and in older records."""
+    protective_distance: float | None = None
+    """SSM: the step's protective separation distance ``S_p`` in m. Absent otherwise."""
 
 
 @dataclass(frozen=True)
@@ -256,6 +261,9 @@ class Summary:
     containment_velocity_rate: float
     n_initial: int
     wall_time_s: float
+    n_protective_stops: int | None = None
+    """SSM (S13.4): steps at which the monitor stopped the robot. Absent for the other planners
+    (their steps have no ``protective_stop``) and in older records."""
 
 
 @dataclass(frozen=True)

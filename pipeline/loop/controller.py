@@ -21,6 +21,7 @@ from pipeline.loop.context import TrialContext
 from pipeline.loop.initial import InitialModel
 from pipeline.method.gp import GPY_INFERENCE_JITTER, GPPosterior, PosteriorJitter
 from pipeline.method.planner import Planner, PlanResult, PlanStatus, RecedingHorizon
+from pipeline.method.standard import protective_separation_distance, protective_stop_plan
 from pipeline.settings.config import TrialSettings
 
 
@@ -36,6 +37,10 @@ class Decision:
     """The step's solve."""
     plan: np.ndarray
     """The stored plan's controls after the step, ``(T, 2)``."""
+    protective_stop: bool | None = None
+    """SSM (S13.4): the monitor stopped the robot this step; None for the other planners."""
+    protective_distance: float | None = None
+    """SSM (S13.4): this step's protective separation distance ``S_p`` in m; None otherwise."""
 
 
 def initial_posterior(settings: TrialSettings, model: InitialModel) -> GPPosterior:
@@ -112,9 +117,31 @@ class SafeController:
         if not result.compiled:
             self._interpreted_reason = planner.interpreted_reason()
         control, plan_status = self._receding.step(result)
+        stop, distance = self._monitor(state, control)
+        if stop:
+            robot = self.settings.planner.robot
+            control = self._receding.replace(
+                protective_stop_plan(state.robot_velocity, robot.control_bound, robot.horizon)
+            )
         if self.settings.planner.solver.warm_start:  # S6.1 option
             self._warm_guess = self._receding.shifted().ravel()
-        return Decision(control, plan_status, result, self._receding.plan)
+        return Decision(control, plan_status, result, self._receding.plan, stop, distance)
+
+    def _monitor(self, state: WorldState, control: np.ndarray) -> tuple[bool | None, float | None]:
+        """SSM's monitor (S13.4): whether to stop, and the protective separation distance.
+
+        ``S_p`` is that of the velocity the robot would move at this step, ``vR + u`` (S6.2);
+        the robot stops when the measured separation ``||pR - pH||`` is below it. (None, None)
+        for a planner without the monitor.
+        """
+        params = self.settings.planner_config.ssm
+        if params is None:
+            return None, None
+        robot = self.settings.planner.robot
+        velocity = np.asarray(state.robot_velocity, dtype=float) + control
+        distance = protective_separation_distance(velocity, params, robot.control_bound, robot.dt)
+        separation = float(np.linalg.norm(state.robot_position - state.human_position))
+        return separation < distance, distance
 
     def observe(self, state: WorldState, trajectory: StepTrajectory) -> None:
         """Add the step's pair to the posterior (S7.2e): input ``[pH_t, pR_t]``, output the

@@ -163,6 +163,8 @@ class TrialRecorder:
             collision=self._judge(trajectory, v_r),
             human_plan_displacement=_planned_displacement(trajectory),
             static_substeps=int(np.count_nonzero(trajectory.static_contact[1:])),
+            protective_stop=decision.protective_stop,
+            protective_distance=decision.protective_distance,
         )
 
     def trajectory(self) -> records.Trajectory:

@@ -80,10 +80,13 @@ from pipeline.method.safety import (
 
 log = logging.getLogger(__name__)
 
-SafetyKind = Literal["ca", "casi", "none"]
-#: Safety definitions a planner may have: S1.4's two and ``none``, the unconstrained baseline
-#: (no human constraint at all; its ellipsoids are still computed and recorded).
-SAFETY_KINDS = ("ca", "casi", "none")
+SafetyKind = Literal["ca", "casi", "none", "pfl"]
+#: Safety definitions a planner's NLP may have: S1.4's two, ``none``, the unconstrained baseline
+#: (no human constraint at all; its ellipsoids are still computed and recorded), and ``pfl``,
+#: ISO/TS 15066's power and force limiting: no human constraint, the robot's speed capped
+#: (S13.4). The standard's other baseline, SSM, plans with the ``none`` NLP and is a monitor
+#: in the controller.
+SAFETY_KINDS = ("ca", "casi", "none", "pfl")
 #: ORIGINAL 6.2, 6.4: the original's tolerance band of its equality rows (dynamics, rest).
 ORIGINAL_EQUALITY_BAND = 1e-6
 PlanStatus = Literal["feasible", "shifted", "stop"]
@@ -182,11 +185,12 @@ class PlannerSpec:
 
     Attributes
     ----------
-    safety : {"ca", "casi", "none"}
+    safety : {"ca", "casi", "none", "pfl"}
         Collision avoidance only, or collision avoidance OR safe impact (S1.4); ``none``: the
         unconstrained baseline, the same MPC without any human constraint (no CA, SI or
         workspace rows), so its solution is the human-free plan of S6.1; its ellipsoids are
-        still evaluated at the solution and recorded.
+        still evaluated at the solution and recorded. ``pfl``: ``none`` with the robot's speed
+        capped, ``||vR^t|| <= speed_cap`` for t = 1..T (ISO/TS 15066 PFL, S13.4).
     safety_params : SafetyParams
         ``Omega_max`` (used by CASI only), masses, surrogate slopes (S5).
     robot : RobotParams
@@ -199,6 +203,8 @@ class PlannerSpec:
         :func:`surrogate_nlp_rows` (default) or the SPEC's own ``C_SI - max(theta1 C_CA,
         theta2 C_CA)``, as the original passes it (ORIGINAL 6.4; ``fidelity.surrogate``).
         Feasibility is judged on the SPEC's form either way.
+    speed_cap : float or None
+        PFL's cap on the robot's speed in m/s (``safety: pfl`` only, and > 0 there; S13.4).
     nlp_form : {"reduced", "original"}
         ``reduced``: 8 scaled controls, the dynamics eliminated (module docstring);
         ``original``: the original's NLP (ORIGINAL 6.1-6.5; ``fidelity.nlp_formulation``) with
@@ -215,10 +221,15 @@ class PlannerSpec:
     gp_max_points: int = 100
     surrogate_form: str = "rescaled"
     nlp_form: str = "reduced"
+    speed_cap: float | None = None
 
     def __post_init__(self) -> None:
         if self.safety not in SAFETY_KINDS:
             raise ValueError(f"safety must be one of {SAFETY_KINDS}, got {self.safety!r}")
+        if (self.safety == "pfl") != (self.speed_cap is not None):
+            raise ValueError("speed_cap is set exactly for safety 'pfl'")
+        if self.speed_cap is not None and not self.speed_cap > 0.0:
+            raise ValueError(f"speed_cap must be > 0, got {self.speed_cap}")
         if self.nlp_form not in NLP_FORMS:
             raise ValueError(f"nlp_form must be one of {NLP_FORMS}, got {self.nlp_form!r}")
         if self.surrogate_form not in SURROGATE_FORMS:
@@ -991,10 +1002,21 @@ class Planner:
         """
         if self.spec.safety == "none":
             return []  # the unconstrained baseline: no constraint involves the human
+        if self.spec.safety == "pfl":
+            return self._speed_cap_rows(trajectory)
         skip_first = nlp_form and not self.formulation.keeps_first_workspace
         return self._workspace_rows(position_ellipsoids, skip_first) + self._safety_rows(
             trajectory, position_ellipsoids, velocity_ellipsoids, nlp_form
         )
+
+    def _speed_cap_rows(self, trajectory: _Trajectory) -> list[_Constraint]:
+        """PFL (S13.4): ``||vR^t||^2 <= speed_cap^2`` for t = 1..T (``pfl_speed[t=..]``)."""
+        cap = self.spec.speed_cap
+        assert cap is not None  # PlannerSpec: set for safety "pfl"
+        return [
+            _Constraint(f"pfl_speed[t={t}]", ca.sumsqr(v), -np.inf, cap**2)
+            for t, v in enumerate(trajectory.velocities, start=1)
+        ]
 
     def _workspace_rows(
         self, position_ellipsoids: list[EllipsoidExpr], skip_first: bool
@@ -1261,6 +1283,17 @@ class RecedingHorizon:
         """The stored plan shifted by one step, the safety stop ``u = 0`` appended (S6.2): what
         an infeasible solve leaves stored, and the warm start of the next solve (S6.1)."""
         return np.vstack([self._plan[1:], np.zeros((1, DIM))])
+
+    def replace(self, controls: np.ndarray) -> np.ndarray:
+        """Store ``controls`` ``(T, 2)`` instead of this step's plan and return the first.
+
+        SSM's protective stop (S13.4) overrides the plan :meth:`step` stored: the stored plan is
+        then the braking that was executed, so that a later infeasible solve shifts it (and
+        keeps braking) rather than a plan made for a faster robot.
+        """
+        self._plan = np.array(controls, dtype=float).reshape(self._plan.shape)
+        self._remaining = self._plan.shape[0]
+        return self._plan[0].copy()
 
     def step(self, result: PlanResult) -> tuple[np.ndarray, PlanStatus]:
         """Store or shift the plan for one step and return the control to execute (S6.2).

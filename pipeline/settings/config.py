@@ -53,6 +53,7 @@ from pipeline.method.codegen import CodegenOptions
 from pipeline.method.ellipsoids import ReachabilityParams
 from pipeline.method.planner import SAFETY_KINDS, PlannerSpec, RobotParams, SolverOptions
 from pipeline.method.safety import RESTITUTION, THETA1, THETA2, SafetyParams
+from pipeline.method.standard import SeparationParams, SpeedLimitParams, pfl_speed_cap
 from pipeline.settings.fidelity import FidelityParams
 from records import TrialKey, name_problem
 
@@ -74,7 +75,11 @@ GROUPS = (
 #: Config groups a config may leave out (their dataclass defaults apply).
 OPTIONAL_GROUPS = ("codegen",)
 
-PLANNER_KINDS = SAFETY_KINDS
+#: A planner's safety definition: its NLP's (:data:`SAFETY_KINDS`), or ``ssm``, ISO/TS 15066's
+#: speed and separation monitoring: the ``none`` NLP and a monitor in the controller (S13.4).
+PLANNER_KINDS = (*SAFETY_KINDS, "ssm")
+#: The NLP each planner kind solves (SSM's is the unconstrained one; the others' their own).
+NLP_SAFETY = {**{kind: kind for kind in SAFETY_KINDS}, "ssm": "none"}
 
 #: The top-level defaults of conf/config.yaml, for a config that leaves a key out (held to the
 #: YAML by tests/pipeline/test_defaults.py).
@@ -113,6 +118,12 @@ SETTING_RANGES: dict[str, Range] = {
     **WORLD_RANGES,
     "planner.omega_max": POSITIVE,
     "planner.omega_max_judged": POSITIVE,
+    "planner.ssm.human_speed": NON_NEGATIVE,
+    "planner.ssm.reaction_time": NON_NEGATIVE,
+    "planner.ssm.intrusion_distance": NON_NEGATIVE,
+    "planner.ssm.human_position_uncertainty": NON_NEGATIVE,
+    "planner.ssm.robot_position_uncertainty": NON_NEGATIVE,
+    "planner.pfl.human_speed": NON_NEGATIVE,
     "robot.start": ANY_FINITE,
     "robot.goal": ANY_FINITE,
     "robot.goal_tolerance": POSITIVE,
@@ -249,20 +260,28 @@ class PlannerConfig:
     name: str
     """Config name (``ca``, ``casi_06``, ``casi_03``)."""
     safety: str
-    """``ca`` (collision avoidance only), ``casi`` (collision avoidance OR safe impact) or
-    ``none`` (the unconstrained baseline: no human constraint)."""
+    """``ca`` (collision avoidance only), ``casi`` (collision avoidance OR safe impact),
+    ``none`` (the unconstrained baseline: no human constraint), or ISO/TS 15066's baselines
+    ``ssm`` (speed and separation monitoring) and ``pfl`` (power and force limiting), S13.4."""
     omega_max_judged: float
     """S8: Omega_max at which this planner's collisions are judged (CA: 0.3)."""
     omega_max: float | None = None
-    """S1.4: Omega_max of the safe-impact constraint (CASI only)."""
+    """S1.4: Omega_max of the safe-impact constraint (CASI) or of the speed cap (PFL, S13.4)."""
     label: str = ""
     """Label in tables and figures."""
+    ssm: SeparationParams | None = None
+    """S13.4: the quantities of SSM's protective separation distance (``safety: ssm`` only)."""
+    pfl: SpeedLimitParams | None = None
+    """S13.4: PFL's human speed bound (``safety: pfl`` only)."""
 
     def __post_init__(self) -> None:
         if self.safety not in PLANNER_KINDS:
             raise ValueError(f"safety must be one of {PLANNER_KINDS}, got {self.safety!r}")
-        if self.safety == "casi" and self.omega_max is None:
-            raise ValueError("a casi planner needs omega_max")
+        if self.safety in ("casi", "pfl") and self.omega_max is None:
+            raise ValueError(f"a {self.safety} planner needs omega_max")
+        for kind in ("ssm", "pfl"):
+            if (self.safety == kind) != (getattr(self, kind) is not None):
+                raise ValueError(f"the block {kind} is given exactly for safety {kind!r}")
         for name in ("omega_max", "omega_max_judged"):
             value = getattr(self, name)
             if value is not None and not value > 0.0:
@@ -560,13 +579,15 @@ def _check_blocks(blocks: _Blocks, src: Mapping[str, str]) -> None:
     robot step other than the world's, positions outside their boxes (:func:`_check_positions`).
     """
     planner = blocks.planner
-    if planner.safety == "casi" and planner.omega_max != planner.omega_max_judged:
+    if planner.safety in ("casi", "pfl") and planner.omega_max != planner.omega_max_judged:
         raise SettingsError(
             src["planner"],
             "planner.omega_max_judged",
             planner.omega_max_judged,
-            f"a CASI planner is judged at its own Omega_max (S8): {planner.omega_max}",
+            f"a {planner.safety.upper()} planner is judged at its own Omega_max (S8): "
+            f"{planner.omega_max}",
         )
+    _check_speed_cap(blocks, src)
     if not math.isclose(blocks.world.step_duration, blocks.robot.dt):
         raise SettingsError(
             src["robot"],
@@ -576,6 +597,37 @@ def _check_blocks(blocks: _Blocks, src: Mapping[str, str]) -> None:
             f"{blocks.world.step_duration} s), or the robot would not move as the planner predicts",
         )
     _check_positions(blocks.environment, blocks.grid, blocks.loop, blocks.robot, src)
+
+
+def _speed_cap(blocks: _Blocks) -> float | None:
+    """PFL's cap ``rho - v_h`` on the robot's speed (S13.4); None for the other planners."""
+    planner, safety = blocks.planner, blocks.safety
+    if planner.pfl is None or planner.omega_max is None:
+        return None
+    return pfl_speed_cap(
+        planner.omega_max,
+        planner.pfl.human_speed,
+        safety.restitution,
+        safety.robot_mass,
+        safety.human_mass,
+    )
+
+
+def _check_speed_cap(blocks: _Blocks, src: Mapping[str, str]) -> None:
+    """PFL's cap must leave the robot a speed: ``rho - v_h > 0`` (S13.4)."""
+    cap = _speed_cap(blocks)
+    if cap is not None and not cap > 0.0:
+        planner = blocks.planner
+        assert planner.pfl is not None and planner.omega_max is not None  # _speed_cap
+        rho = cap + planner.pfl.human_speed
+        raise SettingsError(
+            src["planner"],
+            "planner.pfl.human_speed",
+            planner.pfl.human_speed,
+            f"leaves PFL no robot speed: the cap rho - v_h = {rho:.4g} - "
+            f"{planner.pfl.human_speed:.4g} = {cap:.4g} m/s must be > 0 (rho from "
+            f"omega_max = {planner.omega_max}, S5)",
+        )
 
 
 def _read_trial_and_seed(config: Mapping[str, Any], top: str) -> tuple[int, int]:
@@ -634,7 +686,7 @@ def _planner_spec(blocks: _Blocks) -> PlannerSpec:
         **original_ca,
     )
     return PlannerSpec(
-        safety=typing.cast(Any, planner.safety),
+        safety=typing.cast(Any, NLP_SAFETY[planner.safety]),
         safety_params=safety_params,
         robot=blocks.robot,
         reachability=blocks.reachability,
@@ -642,6 +694,7 @@ def _planner_spec(blocks: _Blocks) -> PlannerSpec:
         gp_max_points=blocks.gp.max_points,
         surrogate_form=fidelity.surrogate,
         nlp_form=fidelity.nlp_formulation,
+        speed_cap=_speed_cap(blocks),
     )
 
 

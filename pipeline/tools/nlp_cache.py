@@ -1,7 +1,10 @@
 """Fill the on-disk NLP cache for a config: every planner kind and GP buffer size it uses,
 compiled in parallel (``make nlp-cache``; docs/performance.md).
 
-    python -m pipeline.tools.nlp_cache build --jobs 2 [OVERRIDES]
+    python -m pipeline.tools.nlp_cache build --jobs 2 [--planners ca casi_06 ...] [OVERRIDES]
+
+By default the paper's three planners; ``--planners`` names others (``conf/planner/*.yaml``),
+such as the extensions' ``none``, ``pfl`` or ``ssm`` (whose NLP is ``none``'s: same library).
 """
 
 from __future__ import annotations
@@ -17,13 +20,22 @@ from pipeline.method.planner import Planner
 from pipeline.settings.compose import PLANNERS, compose_settings
 
 
-def planner_libraries(overrides: Sequence[str]) -> list[tuple[str, FunctionLibrary]]:
+def planner_libraries(
+    overrides: Sequence[str], planners: Sequence[str] = PLANNERS
+) -> list[tuple[str, FunctionLibrary]]:
     """The library of every planner kind and GP buffer size a config uses (the trial's NLPs).
 
     Empty when the config turns code generation off.
+
+    Parameters
+    ----------
+    overrides : sequence of str
+        Config overrides (``fidelity=original``).
+    planners : sequence of str
+        The planners (``conf/planner/*.yaml``); default the paper's three.
     """
     out = []
-    for name in PLANNERS:
+    for name in planners:
         settings = compose_settings([f"planner={name}", *overrides])
         if not settings.codegen.enabled:
             return []
@@ -36,10 +48,14 @@ def planner_libraries(overrides: Sequence[str]) -> list[tuple[str, FunctionLibra
 
 def build(args: argparse.Namespace) -> int:
     started = time.perf_counter()
-    libraries = planner_libraries(args.overrides)
+    libraries = planner_libraries(args.overrides, args.planners)
     if not any(library.available for _, library in libraries):
         print("codegen is off or no C compiler was found: nothing to compile")
         return 0
+    unique: dict[object, tuple[str, FunctionLibrary]] = {}
+    for label, library in libraries:  # planners that share an NLP (ssm, none) share a library
+        unique.setdefault(library.path, (label, library))
+    libraries = list(unique.values())
     missing = [(label, lib) for label, lib in libraries if not lib.cached]
     directory = libraries[0][1].options.resolved_cache_dir()
     print(
@@ -64,6 +80,12 @@ def main(argv: list[str] | None = None) -> int:
     commands = parser.add_subparsers(dest="command", required=True)
     one = commands.add_parser("build", help="compile every NLP the planners of a config use")
     one.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="compilers at once")
+    one.add_argument(
+        "--planners",
+        nargs="+",
+        default=list(PLANNERS),
+        help=f"planners whose NLPs to compile (default: {' '.join(PLANNERS)})",
+    )
     one.add_argument("overrides", nargs="*", help="config overrides, e.g. codegen.flags=[-O1]")
     return build(parser.parse_args(argv))
 
