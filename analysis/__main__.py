@@ -47,9 +47,9 @@ from analysis.claims import (
     CA,
     CASI_06,
     ROLE_DEFINITIONS,
-    UNCONSTRAINED,
     evaluate_claims,
     planner_roles,
+    unclaimed,
     write_claims,
 )
 from analysis.collect import (
@@ -337,7 +337,7 @@ def run(args: argparse.Namespace, command: str) -> int:
         layout.planners,
         unsafe_judged,
         roles=roles,
-        unconstrained=[p for p, (safety, _) in definitions.items() if safety == UNCONSTRAINED],
+        unconstrained=unclaimed(definitions),
     )
     write_claims(claims, note, out_dir / "claims.csv")
     figures = [

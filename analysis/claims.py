@@ -72,6 +72,21 @@ ROLE_DEFINITIONS: Mapping[str, tuple[str, float | None]] = {
 }
 #: The safety definition of a planner with no human constraint (``conf/planner/none.yaml``).
 UNCONSTRAINED = "none"
+#: The safety definitions the paper's claims are about (S1.4). Claim (a), no unsafe collision,
+#: is a property of their safety constraints; it is not checked on the other planners: the
+#: unconstrained ``none`` and ISO/TS 15066's baselines ``ssm`` and ``pfl`` (S13.4).
+CLAIMED_SAFETY = ("ca", "casi")
+
+
+def unclaimed(definitions: Mapping[str, tuple[str, float | None]]) -> list[str]:
+    """The planners the paper's claims are not applied to: safety not in :data:`CLAIMED_SAFETY`.
+
+    Parameters
+    ----------
+    definitions
+        Planner name -> (``planner.safety``, ``planner.omega_max``) as the records hold them.
+    """
+    return [name for name, (safety, _) in definitions.items() if safety not in CLAIMED_SAFETY]
 
 
 def planner_roles(definitions: Mapping[str, tuple[str, float | None]]) -> dict[str, str]:
@@ -281,9 +296,9 @@ def evaluate_claims(
         (b)-(e) is checked only if all its roles are filled, on those planners. None: the
         paper's names, every claim listed (a missing planner makes its claims not testable).
     unconstrained
-        Planners without any human constraint (``safety: none``): claim (a) is a property of
-        the safety constraints, so it is not checked on them (their unsafe collisions are
-        reported by the audit and the tables).
+        Planners that are not the paper's (:func:`unclaimed`: ``safety: none``, ``ssm``,
+        ``pfl``): claim (a) is a property of CA's and CASI's safety constraints, so it is not
+        checked on them (their unsafe collisions are reported by the audit and the tables).
 
     Returns
     -------

@@ -79,6 +79,10 @@ TRIAL_COLUMNS = (
     "record_path",
 )
 
+STOPS_COLUMN = "n_protective_stops"
+"""Column of the trials table: steps at which SSM's monitor stopped the robot (the record's
+``summary.n_protective_stops``, docs/method.md S13.4); present only when some record has it."""
+
 NLP_COLUMN = "nlp_evaluation"
 """Column of the trials table: ``compiled``, ``interpreted`` or ``mixed`` (the record's ``nlp``,
 docs/records.md); present only when some record has it. PlanTime depends on it."""
@@ -391,6 +395,7 @@ def _row(record: LoadedRecord, n_files: int, root: Path) -> dict[str, Any]:
         "record_path": relative_path(record.path, root),
         "wall_time_s": record.provenance.wall_time_s,
         NLP_COLUMN: None if record.nlp is None else record.nlp.kind,
+        STOPS_COLUMN: None if summary is None else summary.n_protective_stops,
     }
     if summary is not None:
         row.update(
@@ -440,8 +445,8 @@ def trials_frame(collection: Collection) -> pd.DataFrame:
         )
     # How the NLP was evaluated is a column only when some record says (records written before
     # the field existed have none: their tables stay as they were).
-    has_nlp = any(row.get(NLP_COLUMN) is not None for row in rows)
-    frame = pd.DataFrame(rows, columns=[*TRIAL_COLUMNS, *([NLP_COLUMN] if has_nlp else [])])
+    optional = [c for c in (NLP_COLUMN, STOPS_COLUMN) if any(r.get(c) is not None for r in rows)]
+    frame = pd.DataFrame(rows, columns=[*TRIAL_COLUMNS, *optional])
     numeric = [
         "n_itr",
         "n_collisions",
@@ -456,6 +461,7 @@ def trials_frame(collection: Collection) -> pd.DataFrame:
         "wall_time_s",
         "omega_max_judged",
     ]
+    numeric += [c for c in (STOPS_COLUMN,) if c in frame.columns]
     frame = frame.astype({name: "float64" for name in numeric})
     frame = frame.astype({"trial": "int64", "n_record_files": "int64"})
     return frame.sort_values(list(KEY_COLUMNS), kind="stable").reset_index(drop=True)

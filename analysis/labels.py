@@ -29,6 +29,9 @@ PLANNER_LABELS: Mapping[str, str] = {
     "casi_03_pn": "CASI (0.3) pn",
     "ca_pn": "CA pn",
     "none": "None",
+    # ISO/TS 15066's model-free baselines (docs/method.md S13.4).
+    "ssm": "SSM",
+    "pfl": "PFL",
 }
 """The planners in their canonical order (S1.4 then the extensions'), and fallback labels."""
 

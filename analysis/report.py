@@ -18,7 +18,7 @@ import pandas as pd
 
 from analysis.audit import AuditResult, format_disagreement, summary_frame
 from analysis.claims import ClaimCheck, claims_markdown
-from analysis.collect import Collection
+from analysis.collect import STOPS_COLUMN, Collection
 from analysis.compact import is_compact
 from analysis.figures import Snapshot
 from analysis.records import relative_path
@@ -580,6 +580,33 @@ def mixed_section(inputs: ReportInputs) -> list[str]:
     return lines
 
 
+def protective_stop_section(inputs: ReportInputs) -> list[str]:
+    """SSM's protective stops per planner (docs/method.md S13.4); empty when no record has them
+    (the column ``n_protective_stops`` of trials.csv is absent)."""
+    trials = inputs.trials
+    if STOPS_COLUMN not in trials.columns:
+        return []
+    ok = trials.loc[(trials["status"] == "ok") & trials[STOPS_COLUMN].notna()]
+    lines = [
+        "## Protective stops (SSM)",
+        "",
+        "Steps at which speed and separation monitoring stopped the robot because the measured "
+        "separation was below its protective separation distance `S_p` (S13.4); "
+        "per trial: `n_protective_stops` of [trials.csv](trials.csv).",
+        "",
+        "| Planner | trials | steps | protective stops | share of steps | trials with one |",
+        "|---|---|---|---|---|---|",
+    ]
+    for planner, sub in ok.groupby("planner", sort=True):
+        stops, steps = float(sub[STOPS_COLUMN].sum()), float(sub["n_itr"].sum())
+        share = stops / steps if steps else float("nan")
+        lines.append(
+            f"| {planner_label(str(planner))} | {len(sub)} | {steps:.0f} | {stops:.0f} | "
+            f"{_fmt(share)} | {int((sub[STOPS_COLUMN] > 0).sum())} |"
+        )
+    return [*lines, ""]
+
+
 def render_report(inputs: ReportInputs) -> str:
     """The text of REPORT.md.
 
@@ -648,6 +675,7 @@ def render_report(inputs: ReportInputs) -> str:
     lines.append("")
     lines += impact_section(inputs)
     lines += containment_section(inputs)
+    lines += protective_stop_section(inputs)
     lines += list(inputs.motion_lines)
     lines += audit_section(inputs)
     lines += completeness_section(inputs)

@@ -1010,11 +1010,16 @@ class Planner:
         )
 
     def _speed_cap_rows(self, trajectory: _Trajectory) -> list[_Constraint]:
-        """PFL (S13.4): ``||vR^t||^2 <= speed_cap^2`` for t = 1..T (``pfl_speed[t=..]``)."""
+        """PFL (S13.4): ``||vR^t|| <= speed_cap`` for t = 1..T (``pfl_speed[t=..]``).
+
+        Posed as ``(||vR^t||^2 - cap^2) / (2 cap) <= 0``: smooth at rest (the norm is not), and
+        equal to ``||vR^t|| - cap`` to first order at the cap, so that the feasibility tolerance
+        of S6.1 is one in m/s there.
+        """
         cap = self.spec.speed_cap
         assert cap is not None  # PlannerSpec: set for safety "pfl"
         return [
-            _Constraint(f"pfl_speed[t={t}]", ca.sumsqr(v), -np.inf, cap**2)
+            _Constraint(f"pfl_speed[t={t}]", (ca.sumsqr(v) - cap**2) / (2 * cap), -np.inf, 0.0)
             for t, v in enumerate(trajectory.velocities, start=1)
         ]
 
