@@ -344,6 +344,17 @@ def record_problems(record: TrialRecord, trajectory: Trajectory | None = None) -
     expected = summarise(
         steps, summary.n_itr, summary.reached_goal, summary.n_initial, summary.min_distance, 0.0
     )
+    out.extend(_summary_problems(summary, expected))
+    if trajectory is not None:
+        out.extend(_trajectory_problems(record, trajectory))
+    out.extend(own_config_problems(record, trajectory))
+    return out
+
+
+def _summary_problems(summary: Summary, expected: Summary) -> list[str]:
+    """The summary's fields that are functions of the steps, against ``expected``
+    (:func:`summarise` of the same steps)."""
+    out = []
     for name in (
         "n_collisions",
         "n_safe_collisions",
@@ -361,9 +372,6 @@ def record_problems(record: TrialRecord, trajectory: Trajectory | None = None) -
             f"summary.n_protective_stops is {summary.n_protective_stops} but the steps give "
             f"{expected.n_protective_stops}"
         )
-    if trajectory is not None:
-        out.extend(_trajectory_problems(record, trajectory))
-    out.extend(own_config_problems(record, trajectory))
     return out
 
 

@@ -167,3 +167,35 @@ def test_a_claim_its_pairs_cannot_decide_is_not_called_unsupported() -> None:
     assert mixed["b"] == NOT_SUPPORTED and is_undecidable(mixed["c"])
     # Eleven pairs reach 2 / 2^11 < 0.001: decided again.
     assert _verdicts(evaluate_claims(_pooled({}, 11, 11), _trials(), PLANNERS))["b"] == SUPPORTED
+
+
+def test_the_claims_are_not_applied_to_the_standards_baselines() -> None:
+    """SSM and PFL (docs/method.md S13.4) are not CASI: they take no role, even PFL at 0.3, and
+    claim (a) is not checked on them (nor on ``none``)."""
+    from analysis.claims import planner_roles, unclaimed
+
+    definitions = {
+        "casi_06": ("casi", 0.6),
+        "ca": ("ca", None),
+        "ssm": ("ssm", None),
+        "pfl": ("pfl", 0.3),
+        "none": ("none", None),
+    }
+    assert unclaimed(definitions) == ["ssm", "pfl", "none"]
+    assert planner_roles(definitions) == {"casi_06": "casi_06", "ca": "ca"}
+    planners = [*PLANNERS, "ssm", "pfl"]
+    trials = pd.DataFrame(
+        [
+            {
+                "planner": p,
+                "status": "ok",
+                "n_unsafe_collisions": 2.0 if p in ("ssm", "pfl") else 0.0,
+            }
+            for p in planners
+        ]
+    )
+    exempt = evaluate_claims(_pooled({}), trials, planners, unconstrained=unclaimed(definitions))
+    assert _verdicts(exempt)["a"] == SUPPORTED
+    assert {c.comparison for c in exempt if c.claim_id == "a"} == {"CASI (0.6)", "CASI (0.3)", "CA"}
+    # Without the exemption their unsafe collisions would refute claim (a): the test can fail.
+    assert _verdicts(evaluate_claims(_pooled({}), trials, planners))["a"] == NOT_SUPPORTED

@@ -177,3 +177,24 @@ def test_an_ablation_row_is_labelled_with_its_switch_and_value() -> None:
     assert ablation.run_label("solid_obstacles", config) == "solid_obstacles: false"
     assert ablation.run_label("human_qp_box", config) == "human_qp_box: original"
     assert ablation.run_label("corrected", config) == "corrected"  # a profile, not a switch
+
+
+def test_ssms_protective_stops_reach_the_trials_table(tmp_path: Path) -> None:
+    """The optional ``summary.n_protective_stops`` (docs/method.md S13.4) becomes a column only
+    when some record has it; older records' tables stay as they were."""
+    import json
+
+    from analysis.collect import STOPS_COLUMN, gather, trials_frame
+
+    keys = synthetic.all_keys(envs=["env1"], humans=["indep"], planners=["ca"], n_trials=3)
+    synthetic.write_sweep(tmp_path / "old", keys)
+    assert STOPS_COLUMN not in trials_frame(gather(tmp_path / "old"))
+    synthetic.write_sweep(tmp_path / "new", keys)
+    for i, path in enumerate(sorted((tmp_path / "new").glob("**/record.json"))):
+        record = json.loads(path.read_text())
+        for k, step in enumerate(record["steps"]):
+            step["protective_stop"] = k < i
+        record["summary"]["n_protective_stops"] = min(i, len(record["steps"]))
+        path.write_text(json.dumps(record))
+    frame = trials_frame(gather(tmp_path / "new"))
+    assert list(frame[STOPS_COLUMN]) == [0.0, 1.0, 2.0]
