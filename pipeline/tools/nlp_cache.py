@@ -1,7 +1,7 @@
 """Fill the on-disk NLP cache for a config: every planner kind and GP buffer size it uses,
 compiled in parallel (``make nlp-cache``; docs/performance.md).
 
-    python -m pipeline.tools.nlp_cache build --jobs 2 [--planners ca casi_06 ...] [OVERRIDES]
+    python -m pipeline.tools.nlp_cache build --jobs 2 [OVERRIDES] [--planners ca casi_06 ...]
 
 By default the paper's three planners; ``--planners`` names others (``conf/planner/*.yaml``),
 such as the extensions' ``none``, ``pfl`` or ``ssm`` (whose NLP is ``none``'s: same library).

@@ -245,3 +245,13 @@ def test_the_executed_robot_speed_never_exceeds_the_pfl_cap(settings_for) -> Non
     assert free > 1.5 * cap  # the cap binds: without it the robot is faster
     # Within the feasibility tolerance of S6.1 (1e-6, here in m/s: the row's form).
     assert capped <= cap + _settings().planner.solver.feasibility_tol
+
+
+def test_the_nlp_cache_builds_the_baselines_and_ssm_shares_nones_library() -> None:
+    from pipeline.tools.nlp_cache import planner_libraries
+
+    overrides = ["codegen.mode=auto", "gp.buffer_sizes=[]"]  # the 100-point buffer only
+    paths = {label: lib.path for label, lib in planner_libraries(overrides, ["ssm", "none", "pfl"])}
+    assert paths["ssm buffer 100"] == paths["none buffer 100"] != paths["pfl buffer 100"]
+    default = [label for label, _ in planner_libraries(overrides)]
+    assert default == ["ca buffer 100", "casi_06 buffer 100", "casi_03 buffer 100"]
