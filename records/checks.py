@@ -183,6 +183,7 @@ def summarise(
     """
     collisions = [s.collision for s in steps if s.collision is not None]
     n_safe = sum(1 for c in collisions if c.safe)
+    monitored = [s.protective_stop for s in steps if s.protective_stop is not None]
     return Summary(
         n_itr=int(n_itr),
         reached_goal=bool(reached_goal),
@@ -196,6 +197,7 @@ def summarise(
         containment_velocity_rate=_mean([float(s.contained_velocity) for s in steps]),
         n_initial=int(n_initial),
         wall_time_s=float(wall_time_s),
+        n_protective_stops=sum(monitored) if monitored else None,
     )
 
 
@@ -342,6 +344,17 @@ def record_problems(record: TrialRecord, trajectory: Trajectory | None = None) -
     expected = summarise(
         steps, summary.n_itr, summary.reached_goal, summary.n_initial, summary.min_distance, 0.0
     )
+    out.extend(_summary_problems(summary, expected))
+    if trajectory is not None:
+        out.extend(_trajectory_problems(record, trajectory))
+    out.extend(own_config_problems(record, trajectory))
+    return out
+
+
+def _summary_problems(summary: Summary, expected: Summary) -> list[str]:
+    """The summary's fields that are functions of the steps, against ``expected``
+    (:func:`summarise` of the same steps)."""
+    out = []
     for name in (
         "n_collisions",
         "n_safe_collisions",
@@ -354,9 +367,11 @@ def record_problems(record: TrialRecord, trajectory: Trajectory | None = None) -
         got, want = getattr(summary, name), getattr(expected, name)
         if _differ(float(got), float(want)):
             out.append(f"summary.{name} is {got} but the steps give {want}")
-    if trajectory is not None:
-        out.extend(_trajectory_problems(record, trajectory))
-    out.extend(own_config_problems(record, trajectory))
+    if summary.n_protective_stops != expected.n_protective_stops:
+        out.append(
+            f"summary.n_protective_stops is {summary.n_protective_stops} but the steps give "
+            f"{expected.n_protective_stops}"
+        )
     return out
 
 

@@ -1,12 +1,15 @@
 """Fill the on-disk NLP cache for a config: every planner kind and GP buffer size it uses,
 compiled in parallel (``make nlp-cache``; docs/performance.md).
 
-    python -m pipeline.tools.nlp_cache build --jobs 2 [--experiment NAME] [OVERRIDES]
+    python -m pipeline.tools.nlp_cache build --jobs 2 [--experiment NAME | --planners P ...]
+        [OVERRIDES]
 
-Without ``--experiment`` it builds the paper's planners (``PLANNERS``: CA, CASI (0.6), CASI
-(0.3)); with it, the planners of that experiment's sweep (``hydra.sweeper.params.planner`` of
-``conf/experiment/NAME.yaml``, e.g. ``omega_curve``: one library per Omega_max and GP buffer size,
-since Omega_max is a constant of the compiled NLP, S5), composed with ``experiment=NAME``.
+By default the paper's planners (``PLANNERS``: CA, CASI (0.6), CASI (0.3)). ``--planners`` names
+others (``conf/planner/*.yaml``), such as the extensions' ``none``, ``pfl`` or ``ssm`` (whose NLP
+is ``none``'s: same library). ``--experiment`` takes the planners of that experiment's sweep
+(``hydra.sweeper.params.planner`` of ``conf/experiment/NAME.yaml``, e.g. ``omega_curve``: one
+library per Omega_max and GP buffer size, since Omega_max is a constant of the compiled NLP, S5),
+composed with ``experiment=NAME``.
 """
 
 from __future__ import annotations
@@ -57,6 +60,13 @@ def planner_libraries(
     """The library of every planner and GP buffer size a config uses (the trial's NLPs).
 
     Empty when the config turns code generation off.
+
+    Parameters
+    ----------
+    overrides : sequence of str
+        Config overrides (``fidelity=original``).
+    planners : sequence of str
+        The planners (``conf/planner/*.yaml``); default the paper's three.
     """
     out = []
     for name in planners:
@@ -73,7 +83,7 @@ def planner_libraries(
 def build(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     overrides = list(args.overrides)
-    planners: tuple[str, ...] = PLANNERS
+    planners: tuple[str, ...] = tuple(args.planners)
     if args.experiment is not None:
         planners = experiment_planners(args.experiment)
         overrides = [f"experiment={args.experiment}", *overrides]
@@ -81,6 +91,10 @@ def build(args: argparse.Namespace) -> int:
     if not any(library.available for _, library in libraries):
         print("codegen is off or no C compiler was found: nothing to compile")
         return 0
+    unique: dict[object, tuple[str, FunctionLibrary]] = {}
+    for label, library in libraries:  # planners that share an NLP (ssm, none) share a library
+        unique.setdefault(library.path, (label, library))
+    libraries = list(unique.values())
     missing = [(label, lib) for label, lib in libraries if not lib.cached]
     directory = libraries[0][1].options.resolved_cache_dir()
     print(
@@ -105,10 +119,17 @@ def main(argv: list[str] | None = None) -> int:
     commands = parser.add_subparsers(dest="command", required=True)
     one = commands.add_parser("build", help="compile every NLP the planners of a config use")
     one.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="compilers at once")
-    one.add_argument(
+    choice = one.add_mutually_exclusive_group()
+    choice.add_argument(
         "--experiment",
         default=None,
         help="build the planners this conf/experiment file sweeps (default: the paper's three)",
+    )
+    choice.add_argument(
+        "--planners",
+        nargs="+",
+        default=list(PLANNERS),
+        help=f"planners whose NLPs to compile (default: {' '.join(PLANNERS)})",
     )
     one.add_argument("overrides", nargs="*", help="config overrides, e.g. codegen.flags=[-O1]")
     args = parser.parse_args(argv)
