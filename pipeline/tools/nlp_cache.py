@@ -1,7 +1,11 @@
 """Fill the on-disk NLP cache for a config: every planner kind and GP buffer size it uses,
 compiled in parallel (``make nlp-cache``; docs/performance.md).
 
-    python -m pipeline.tools.nlp_cache build --jobs 2 [OVERRIDES]
+    python -m pipeline.tools.nlp_cache build --jobs 2 [--experiment NAME] [OVERRIDES]
+
+Without ``--experiment``: the paper's planners (CA, CASI (0.6), CASI (0.3)). With it: the
+planners the experiment sweeps, composed with the experiment, whose config may change the NLP
+(``robot.control_bound`` is baked into it, S6.1: experiment=stress_fast needs its own libraries).
 """
 
 from __future__ import annotations
@@ -9,21 +13,42 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
+import sys
 import time
 from collections.abc import Sequence
 
 from pipeline.method.codegen import FunctionLibrary, compile_all
 from pipeline.method.planner import Planner
-from pipeline.settings.compose import PLANNERS, compose_settings
+from pipeline.settings.compose import PLANNERS, compose_config, compose_settings
 
 
-def planner_libraries(overrides: Sequence[str]) -> list[tuple[str, FunctionLibrary]]:
+def experiment_planners(experiment: str) -> list[str]:
+    """The planners ``conf/experiment/<experiment>.yaml`` sweeps (``hydra.sweeper.params.planner``).
+
+    Raises
+    ------
+    ValueError
+        If the experiment sweeps no planner list.
+    """
+    config = compose_config([f"experiment={experiment}"], with_hydra=True)
+    value = config["hydra"]["sweeper"].get("params", {}).get("planner")
+    if not isinstance(value, str) or not value.strip():
+        raise ValueError(
+            f"conf/experiment/{experiment}.yaml: hydra.sweeper.params.planner = {value!r}: "
+            "expected a comma-separated list of planners"
+        )
+    return [name.strip() for name in value.split(",")]
+
+
+def planner_libraries(
+    overrides: Sequence[str], planners: Sequence[str] = PLANNERS
+) -> list[tuple[str, FunctionLibrary]]:
     """The library of every planner kind and GP buffer size a config uses (the trial's NLPs).
 
     Empty when the config turns code generation off.
     """
     out = []
-    for name in PLANNERS:
+    for name in planners:
         settings = compose_settings([f"planner={name}", *overrides])
         if not settings.codegen.enabled:
             return []
@@ -36,7 +61,16 @@ def planner_libraries(overrides: Sequence[str]) -> list[tuple[str, FunctionLibra
 
 def build(args: argparse.Namespace) -> int:
     started = time.perf_counter()
-    libraries = planner_libraries(args.overrides)
+    if args.experiment is None:
+        libraries = planner_libraries(args.overrides)
+    else:
+        try:
+            planners = experiment_planners(args.experiment)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        overrides = [f"experiment={args.experiment}", *args.overrides]
+        libraries = planner_libraries(overrides, planners)
     if not any(library.available for _, library in libraries):
         print("codegen is off or no C compiler was found: nothing to compile")
         return 0
@@ -64,6 +98,9 @@ def main(argv: list[str] | None = None) -> int:
     commands = parser.add_subparsers(dest="command", required=True)
     one = commands.add_parser("build", help="compile every NLP the planners of a config use")
     one.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="compilers at once")
+    one.add_argument(
+        "--experiment", default=None, help="the planners an experiment sweeps, under its config"
+    )
     one.add_argument("overrides", nargs="*", help="config overrides, e.g. codegen.flags=[-O1]")
     return build(parser.parse_args(argv))
 

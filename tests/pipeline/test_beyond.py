@@ -169,3 +169,67 @@ def test_the_noise_aware_first_ellipsoid_has_the_predictive_std() -> None:
     ellipsoids = _ellipsoids(_planner("ca", "predictive"), posterior, np.zeros(8))
     np.testing.assert_allclose(ellipsoids[0].ravel(), HUMAN_START + np.ravel(mean), rtol=1e-10)
     np.testing.assert_allclose(np.diag(ellipsoids[1]), 2 * (2.0 * predictive) ** 2, rtol=1e-8)
+
+
+# ------------------------------------------------------------------ the fast robot (S13.4)
+
+#: S5: Omega = (e + 1) ||vR - vH|| / (1/mR + 1/mH) = (2/3) ||vR - vH|| for e = 1, mR = 1, mH = 0.5.
+IMPACT_PER_SPEED = 2.0 / 3.0
+
+
+def _top_impact_potential_on_a_still_human(settings) -> float:  # type: ignore[no-untyped-def]
+    """(2/3) max ||vR|| over a trial of the unconstrained robot: Omega against a still human."""
+    speeds = np.linalg.norm(run_trial(settings).trajectory.robot_velocity, axis=-1)
+    return IMPACT_PER_SPEED * float(speeds.max())
+
+
+@pytest.mark.parametrize(
+    ("experiment", "low", "high"), [("stress_fast", 0.6, None), ("stress", None, 0.3)]
+)
+def test_only_the_fast_robot_is_unsafe_by_its_own_speed(
+    settings_for,  # type: ignore[no-untyped-def]
+    experiment: str,
+    low: float | None,
+    high: float | None,
+) -> None:
+    """experiment=stress_fast exists to make the robot's own top speed an unsafe impact even
+    at Omega_max = 0.6 (docs/method.md S13.4); under the paper's robot (experiment=stress) it
+    stays below 0.3. Four steps of planner=none: it is at top speed on step 3."""
+    settings = settings_for(
+        f"experiment={experiment}", "planner=none", "loop.max_steps=4", "codegen.mode=off"
+    )
+    omega = _top_impact_potential_on_a_still_human(settings)
+    assert low is None or omega > low
+    assert high is None or omega < high
+
+
+def test_the_fast_robot_compiles_its_own_nlp_and_the_cache_lists_it() -> None:
+    """``robot.control_bound`` and ``robot.position_bounds`` are baked into the NLP (S6.1), so
+    experiment=stress_fast needs libraries of its own, and ``nlp_cache build --experiment``
+    lists the planners the experiment sweeps; experiment=stress reuses the paper's."""
+    from pipeline.tools.nlp_cache import experiment_planners, planner_libraries
+
+    assert experiment_planners("stress_fast") == ["none", "ca", "casi_06", "casi_03"]
+    assert experiment_planners("noise_aware") == ["ca_pn", "casi_06_pn", "casi_03_pn"]
+    small = ["gp.buffer_sizes=[]", "codegen.mode=auto"]
+    keys = {
+        e: [lib.key for _, lib in planner_libraries([f"experiment={e}", *small], ["ca"])]
+        for e in ("stress_fast", "stress")
+    }
+    paper = [lib.key for _, lib in planner_libraries(small, ["ca"])]
+    if not paper or paper[0] is None:
+        pytest.skip("no C compiler: the libraries have no key")
+    assert keys["stress"] == paper
+    assert keys["stress_fast"] != paper
+
+
+def test_an_experiment_without_a_planner_sweep_is_refused(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from pipeline.tools import nlp_cache
+
+    swept = {"hydra": {"sweeper": {"params": {"env": "env1,env2"}}}}
+    monkeypatch.setattr(nlp_cache, "compose_config", lambda *a, **k: swept)
+    assert nlp_cache.main(["build", "--experiment", "envs_only"]) == 2
+    error = capsys.readouterr().err
+    assert "conf/experiment/envs_only.yaml: hydra.sweeper.params.planner = None" in error
