@@ -3,9 +3,9 @@
 # impacts unsafe by its own speed. Under the paper's robot no impact comes near Omega_max: its
 # goal is 0.54 m away and its plan ends at rest 4 steps ahead (S6.1), so it never moves faster
 # than about 0.2 m/s. Here the robot crosses the human's world head-on along the human's start
-# column x = 0.3, from 1.8 m above the human's box to 1.7 m below it (3.5 m), with a control
-# bound of 0.35 per step: its top speed is then 3 x 0.35 = 1.05 m/s (three steps of braking to
-# the rest of S6.1 (d)), and the 3.5-m route is long enough for it (the human-free plan's
+# column x = 0.3, from y = 1.8 above the human's box [-0.125, 0.625]^2 to y = -1.7 below it
+# (3.5 m), with a control bound of 0.35 per step: its top speed is then 3 x 0.35 = 1.05 m/s
+# (three steps of braking to the rest of S6.1 (d)), and the 3.5-m route is long enough for it (the human-free plan's
 # peak speed is about 0.3 x the distance to the goal: 0.16 m/s for the paper's 0.54 m). The
 # robot runs at it, 0.75 -> -0.3 m, on the step that crosses the human's box, and a head-on
 # impact with a still human would have Omega = (2/3) 1.05 = 0.70 > 0.6. So the safe-impact
