@@ -5,10 +5,10 @@
 # than about 0.2 m/s. Here the robot crosses the human's world head-on along the human's start
 # column x = 0.3, from y = 1.8 above the human's box [-0.125, 0.625]^2 to y = -1.7 below it
 # (3.5 m), with a control bound of 0.35 per step: its top speed is then 3 x 0.35 = 1.05 m/s
-# (three steps of braking to the rest of S6.1 (d)), and the 3.5-m route is long enough for it (the human-free plan's
-# peak speed is about 0.3 x the distance to the goal: 0.16 m/s for the paper's 0.54 m). The
-# robot runs at it, 0.75 -> -0.3 m, on the step that crosses the human's box, and a head-on
-# impact with a still human would have Omega = (2/3) 1.05 = 0.70 > 0.6. So the safe-impact
+# (three steps of braking to the rest of S6.1 (d)), and the 3.5-m route is long enough for it
+# (the human-free plan's peak speed is about 0.3 x the distance to the goal: 0.16 m/s for the
+# paper's 0.54 m). It runs at that speed on the step that crosses the human's box (y from
+# 0.75 to -0.3 m), and a head-on impact with a still human would have Omega = (2/3) 1.05 = 0.70 > 0.6. So the safe-impact
 # constraint of S5, not the human's restraint, is what must keep impacts safe. The human is
 # H-Lunge-R, as in experiment=stress: drawn to the robot's position at the start of each step,
 # it waits in the robot's column x = 0.3 when the robot crosses, so that the impact is
