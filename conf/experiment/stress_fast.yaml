@@ -8,10 +8,11 @@
 # (three steps of braking to the rest of S6.1 (d)), and the 3.5-m route is long enough for it
 # (the human-free plan's peak speed is about 0.3 x the distance to the goal: 0.16 m/s for the
 # paper's 0.54 m). It runs at that speed on the step that crosses the human's box (y from
-# 0.75 to -0.3 m), and a head-on impact with a still human would have Omega = (2/3) 1.05 = 0.70 > 0.6. So the safe-impact
-# constraint of S5, not the human's restraint, is what must keep impacts safe. The human is
-# H-Lunge-R, as in experiment=stress: drawn to the robot's position at the start of each step,
-# it waits in the robot's column x = 0.3 when the robot crosses, so that the impact is
+# 0.75 to -0.3 m), and a head-on impact with a still human would have Omega = (2/3) 1.05 =
+# 0.70 > 0.6. So the safe-impact constraint of S5, not the human's restraint, is what must
+# keep impacts safe. The human is
+# H-Lunge-R, as in experiment=stress: drawn to the robot's position at the start of each
+# step, it waits in the robot's column x = 0.3 when the robot crosses, so that the impact is
 # head-on with a nearly still human (tried before the run, 2 trials per environment of
 # planner=none: H-Lunge-R gave 7 collisions in 10 trials, all at Omega = 0.70, the robot's
 # speed; H-Indep-R, which walks its own route around the obstacle, 1 in 10).
