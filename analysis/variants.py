@@ -123,6 +123,50 @@ def step_containment(trials: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def outcome_counts(trials: pd.DataFrame) -> pd.DataFrame:
+    """Per planner: trials, trials that reached the goal (S8), trials with an unsafe collision
+    and the unsafe collisions in all (columns ``n_trials``, ``n_reached``, ``n_unsafe_trials``,
+    ``n_unsafe_collisions``)."""
+    frame = trials.assign(
+        reached=trials["reached_goal"].astype(bool),
+        unsafe_trial=trials["n_unsafe_collisions"] > 0,
+    )
+    return (
+        frame.groupby("planner")
+        .agg(
+            n_trials=("trial", "size"),
+            n_reached=("reached", "sum"),
+            n_unsafe_trials=("unsafe_trial", "sum"),
+            n_unsafe_collisions=("n_unsafe_collisions", "sum"),
+        )
+        .reset_index()
+    )
+
+
+def _outcome_lines(
+    standard: pd.DataFrame, variants: pd.DataFrame, pairs: Sequence[tuple[str, str]]
+) -> list[str]:
+    """The table of trials reaching the goal and unsafe collisions, standard beside variant."""
+    lines = [
+        "## Trials reaching the goal and unsafe collisions",
+        "",
+        "| planner | trials | reached the goal | with an unsafe collision | unsafe collisions | "
+        "variant | trials | reached the goal | with an unsafe collision | unsafe collisions |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    a, b = outcome_counts(standard), outcome_counts(variants)
+    for name, variant in pairs:
+        cells = []
+        for frame, label in ((a, planner_label(name)), (b, planner_label(variant))):
+            r = frame.loc[frame["planner"] == name].iloc[0]
+            cells.append(
+                f"{label} | {int(r['n_trials'])} | {int(r['n_reached'])} | "
+                f"{int(r['n_unsafe_trials'])} | {int(r['n_unsafe_collisions'])}"
+            )
+        lines.append(f"| {cells[0]} | {cells[1]} |")
+    return [*lines, ""]
+
+
 def _p(p: float) -> str:
     if not np.isfinite(p):
         return "-"
@@ -167,8 +211,8 @@ def variants_markdown(
             f"{ra['containment_velocity_rate']:.3f} | {label[name][1]} | {rb['n_steps']} | "
             f"{rb['containment_position_rate']:.3f} | {rb['containment_velocity_rate']:.3f} |"
         )
+    lines += ["", *_outcome_lines(standard, variants, pairs)]
     lines += [
-        "",
         "## Pooled over the cells: trial means and paired tests",
         "",
         "| metric | standard | variant | n | mean standard | mean variant | difference | p | "
