@@ -2,8 +2,10 @@
 
 Like ``results/paper`` (tests/analysis/test_analysis_compact.py): each report is rebuilt from
 the committed compact records and compared file by file (``analysis.check_report``), and the
-pairing of the noise-aware planners with the paper's and the stress run's impacts are rebuilt
-and compared the same way (text exactly, numbers within ``REL_TOL``).
+pairings of the noise-aware planners with the paper's and the stress run's trials and the stress
+runs' impacts are rebuilt and compared the same way (text exactly, numbers within ``REL_TOL``).
+A run whose folder is not committed (yet) is skipped; one that is must be what its records give
+(``make report-beyond`` runs the same checks).
 """
 
 from __future__ import annotations
@@ -14,14 +16,27 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from analysis.ablation import main as ablation_main
 from analysis.check_report import check_report, compare_text
 from analysis.impacts import main as impacts_main
 from analysis.variants import main as variants_main
 
 REPO = Path(__file__).resolve().parents[2]
 RESULTS = REPO / "results"
-#: The pairs of `make report-noise-aware` (Makefile NOISE_AWARE_PAIRS).
+#: The pairs of `make report-noise-aware` and `make report-stress-pn` (Makefile NOISE_AWARE_PAIRS).
 NOISE_AWARE_PAIRS = ("ca=ca_pn", "casi_06=casi_06_pn", "casi_03=casi_03_pn")
+#: The runs of planner variants, each with its committed baseline (Makefile NOISE_AWARE_BASELINE,
+#: STRESS_PN_BASELINE), the run that baseline is extracted from and its environments.
+PAIRED_RUNS = {
+    "noise_aware": ("results/noise_aware/paper_baseline_trials.csv", "paper", "env1,env2"),
+    "stress_pn": (
+        "results/stress_pn/stress_baseline_trials.csv",
+        "stress",
+        "env1,env2,env3,env4,env5",
+    ),
+}
+#: S5: Omega = (2/3) ||vR - vH||; a robot at this speed hits a still human at Omega = 0.6.
+UNSAFE_AT_06_SPEED = 0.9
 
 
 def _committed(run: str) -> Path:
@@ -31,31 +46,46 @@ def _committed(run: str) -> Path:
     return records
 
 
-@pytest.mark.parametrize("run", ["stress", "noise_aware"])
+@pytest.mark.parametrize("run", ["stress", "noise_aware", "stress_pn", "stress_fast"])
 def test_committed_report_is_reproduced(run: str) -> None:
     records = _committed(run)
     result = check_report(records, RESULTS / run / "report")
     assert result.ok, "\n".join(d.describe() for d in result.differences)
 
 
-def test_committed_pairing_of_the_noise_aware_planners_is_reproduced(tmp_path: Path) -> None:
-    records = _committed("noise_aware")
+@pytest.mark.parametrize("run", sorted(PAIRED_RUNS))
+def test_committed_pairing_of_the_noise_aware_planners_is_reproduced(
+    run: str, tmp_path: Path
+) -> None:
+    records = _committed(run)
     pairs = [arg for pair in NOISE_AWARE_PAIRS for arg in ("--pair", pair)]
     out = tmp_path / "paired"
-    # The baseline is the paper run the noise-aware one was paired with (the earlier human).
-    baseline = "results/noise_aware/paper_baseline_trials.csv"
-    arguments = [baseline, "results/noise_aware/records", *pairs]
-    assert records == RESULTS / "noise_aware" / "records"
+    baseline = PAIRED_RUNS[run][0]
+    arguments = [baseline, f"results/{run}/records", *pairs]
+    assert records == RESULTS / run / "records"
     here = Path.cwd()
     os.chdir(REPO)  # the sources are named relative to the repository in VARIANTS.md
     try:
         assert variants_main([*arguments, "--out", str(out)]) == 0
     finally:
         os.chdir(here)
-    committed = RESULTS / "noise_aware" / "paired"
+    committed = RESULTS / run / "paired"
     for name in ("VARIANTS.md", "variants.csv"):
         difference = compare_text(name, (committed / name).read_text(), (out / name).read_text())
         assert difference is None, difference.describe()
+
+
+def test_the_stress_pn_baseline_is_the_stress_run(tmp_path: Path) -> None:
+    """The stress_pn pairing's baseline is what `make stress-pn` extracts from the committed
+    stress run (`analysis.ablation baseline`), not a hand-made table. (The committed noise-aware
+    baseline is the paper run of the earlier human, until the widened grid is rerun.)"""
+    _committed("stress_pn")
+    baseline, source, envs = PAIRED_RUNS["stress_pn"]
+    rebuilt = tmp_path / "baseline.csv"
+    records = str(RESULTS / source / "records")
+    assert ablation_main(["baseline", records, str(rebuilt), "--envs", envs]) == 0
+    difference = compare_text("baseline", (REPO / baseline).read_text(), rebuilt.read_text())
+    assert difference is None, difference.describe()
 
 
 def test_the_stress_test_does_test_safe_impact() -> None:
@@ -67,15 +97,28 @@ def test_the_stress_test_does_test_safe_impact() -> None:
     assert (baseline["max_impact_potential"] > 0.3).any()
 
 
-def test_committed_impacts_of_the_stress_run_are_reproduced(tmp_path: Path) -> None:
-    _committed("stress")
+def test_the_fast_robot_makes_impacts_unsafe_by_its_own_speed() -> None:
+    """What experiment=stress_fast was built for (docs/method.md S13.4): the unconstrained robot
+    hits the human at a speed that alone is unsafe at Omega_max = 0.6, recounted from the
+    sub-steps, and such an impact is above 0.6."""
+    _committed("stress_fast")
+    impacts = pd.read_csv(RESULTS / "stress_fast" / "impacts" / "impacts.csv")
+    baseline = impacts.loc[impacts["planner"] == "none"]
+    fast = baseline.loc[baseline["robot_speed"] > UNSAFE_AT_06_SPEED]
+    assert not fast.empty
+    assert (fast["omega"] > 0.6).any()
+
+
+@pytest.mark.parametrize("run", ["stress", "stress_pn", "stress_fast"])
+def test_committed_impacts_of_the_stress_runs_are_reproduced(run: str, tmp_path: Path) -> None:
+    _committed(run)
     here = Path.cwd()
     os.chdir(REPO)  # the records are named relative to the repository in IMPACTS.md
     try:
-        assert impacts_main(["results/stress/records", "--out", str(tmp_path)]) == 0
+        assert impacts_main([f"results/{run}/records", "--out", str(tmp_path)]) == 0
     finally:
         os.chdir(here)
     for name in ("IMPACTS.md", "impacts.csv"):
-        committed = RESULTS / "stress" / "impacts" / name
+        committed = RESULTS / run / "impacts" / name
         difference = compare_text(name, committed.read_text(), (tmp_path / name).read_text())
         assert difference is None, difference.describe()
