@@ -135,9 +135,16 @@ ABLATION_CHECK = $(CHECK) $(RESULTS)/ablation/report --writer "analysis.ablation
 report-ablation: $(STAMP) ## Check results/ablation/report against its rebuild from results/ablation/ alone (UPDATE=1 replaces it)
 	$(ABLATION_CHECK)
 
-# Beyond the paper (docs/extensions.md): the stress test of the safe-impact constraint and the
-# noise-aware ellipsoids, each a sweep whose compact records and report are committed.
+# Beyond the paper (docs/extensions.md): the stress tests of the safe-impact constraint and the
+# noise-aware ellipsoids, each a sweep whose compact records and report are committed. A run
+# of planner variants (the noise-aware *_pn) is paired trial by trial with the standard
+# planners' run of the same seeds (analysis.variants): its baseline is a per-trial table of
+# that run on the variants' environments, written by `analysis.ablation baseline` from the
+# committed records and committed beside the variants, so that the pairing is rebuilt from
+# the variants' folder alone.
 NOISE_AWARE_PAIRS := --pair ca=ca_pn --pair casi_06=casi_06_pn --pair casi_03=casi_03_pn
+NOISE_AWARE_BASELINE := $(RESULTS)/noise_aware/paper_baseline_trials.csv
+STRESS_PN_BASELINE := $(RESULTS)/stress_pn/stress_baseline_trials.csv
 
 .PHONY: stress
 stress: $(STAMP) ## Stress test: a lunging human, planners none/CA/CASI (600 trials), records and report (results/stress/)
@@ -151,16 +158,56 @@ report-stress: $(STAMP) ## Check results/stress/report and impacts against their
 	$(CHECK) $(RESULTS)/stress/impacts --writer "analysis.impacts $(RESULTS)/stress/records"
 
 .PHONY: noise-aware
-noise-aware: $(STAMP) ## Noise-aware ellipsoids: the *_pn planners on env1, H-Indep-R and H-To-R (180 trials), records and report (results/noise_aware/)
+noise-aware: $(STAMP) ## Noise-aware ellipsoids: the *_pn planners on env1+env2, 3 behaviours (540 trials), records, report, pairing with results/paper (results/noise_aware/)
+	$(PY) -m pipeline.tools.nlp_cache build --jobs $(JOBS) --experiment noise_aware
 	$(PY) -m pipeline.run -m experiment=noise_aware results_dir=$(RESULTS)/noise_aware hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/noise_aware $(RESULTS)/noise_aware/records --force --margin $(CONTACT_MARGIN)
+	$(PY) -m analysis.ablation baseline $(RESULTS)/paper/records $(NOISE_AWARE_BASELINE) --envs env1,env2
 	$(MAKE) --no-print-directory report-noise-aware UPDATE=1
 
 .PHONY: report-noise-aware
 report-noise-aware: $(STAMP) ## Check results/noise_aware/report and its pairing with results/paper against their rebuild (UPDATE=1 replaces them)
 	$(CHECK) $(RESULTS)/noise_aware/records $(RESULTS)/noise_aware/report
 	$(CHECK) $(RESULTS)/noise_aware/paired \
-	  --writer "analysis.variants $(RESULTS)/noise_aware/paper_baseline_trials.csv $(RESULTS)/noise_aware/records $(NOISE_AWARE_PAIRS)"
+	  --writer "analysis.variants $(NOISE_AWARE_BASELINE) $(RESULTS)/noise_aware/records $(NOISE_AWARE_PAIRS)"
+
+.PHONY: stress-pn
+stress-pn: $(STAMP) ## Stress test with the noise-aware planners (450 trials), records, report, pairing with results/stress (results/stress_pn/)
+	$(PY) -m pipeline.tools.nlp_cache build --jobs $(JOBS) --experiment stress_pn
+	$(PY) -m pipeline.run -m experiment=stress_pn results_dir=$(RESULTS)/stress_pn hydra.launcher.n_jobs=$(JOBS)
+	$(PY) -m analysis.compact $(RESULTS)/stress_pn $(RESULTS)/stress_pn/records --force --margin $(CONTACT_MARGIN)
+	$(PY) -m analysis.ablation baseline $(RESULTS)/stress/records $(STRESS_PN_BASELINE) --envs env1,env2,env3,env4,env5
+	$(MAKE) --no-print-directory report-stress-pn UPDATE=1
+
+.PHONY: report-stress-pn
+report-stress-pn: $(STAMP) ## Check results/stress_pn/report, impacts and its pairing with results/stress against their rebuild (UPDATE=1 replaces them)
+	$(CHECK) $(RESULTS)/stress_pn/records $(RESULTS)/stress_pn/report
+	$(CHECK) $(RESULTS)/stress_pn/impacts --writer "analysis.impacts $(RESULTS)/stress_pn/records"
+	$(CHECK) $(RESULTS)/stress_pn/paired \
+	  --writer "analysis.variants $(STRESS_PN_BASELINE) $(RESULTS)/stress_pn/records $(NOISE_AWARE_PAIRS)"
+
+.PHONY: stress-fast
+stress-fast: $(STAMP) ## Stress test with a fast robot (control bound 0.35, goal 3.5 m away), planners none/CA/CASI (600 trials), records and report (results/stress_fast/)
+	$(PY) -m pipeline.tools.nlp_cache build --jobs $(JOBS) --experiment stress_fast
+	$(PY) -m pipeline.run -m experiment=stress_fast results_dir=$(RESULTS)/stress_fast hydra.launcher.n_jobs=$(JOBS)
+	$(PY) -m analysis.compact $(RESULTS)/stress_fast $(RESULTS)/stress_fast/records --force --margin $(CONTACT_MARGIN)
+	$(MAKE) --no-print-directory report-stress-fast UPDATE=1
+
+.PHONY: report-stress-fast
+report-stress-fast: $(STAMP) ## Check results/stress_fast/report and impacts against their rebuild (UPDATE=1 replaces them)
+	$(CHECK) $(RESULTS)/stress_fast/records $(RESULTS)/stress_fast/report
+	$(CHECK) $(RESULTS)/stress_fast/impacts --writer "analysis.impacts $(RESULTS)/stress_fast/records"
+
+# Every committed run beyond the paper that is present (`make report` checks the paper's runs).
+BEYOND_RUNS := stress noise_aware stress_pn stress_fast
+
+.PHONY: report-beyond
+report-beyond: $(STAMP) ## Check every committed run beyond the paper that is present (report-stress, -noise-aware, -stress-pn, -stress-fast)
+	@for run in $(BEYOND_RUNS); do \
+	  if [ -d $(RESULTS)/$$run/records ]; then \
+	    $(MAKE) --no-print-directory report-$$(echo $$run | tr _ -) || exit 1; \
+	  else echo "report-beyond: no $(RESULTS)/$$run/records, skipped"; fi; \
+	done
 
 .PHONY: smoke
 smoke: $(STAMP) ## A small sweep (18 trials) and its analysis (results/smoke/)

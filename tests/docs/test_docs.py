@@ -193,11 +193,13 @@ def test_pyproject_license_is_the_spdx_string_its_build_backend_supports() -> No
 
 
 def test_make_help_counts_the_trials_of_each_experiment_it_names() -> None:
-    """``make help`` said the noise-aware run was 540 trials on env1+env2 (it is 180 on env1)."""
+    """``make help`` said the noise-aware run was 540 trials on env1+env2 when it was 180 on env1
+    (it is 540 again since the grid was widened)."""
     from pipeline.run import sweep_size
 
     help_text = (REPO / "Makefile").read_text()
-    for target, experiment in (("noise-aware", "noise_aware"), ("stress", "stress")):
+    targets = ("noise-aware", "stress", "stress-pn", "stress-fast")
+    for target, experiment in ((t, t.replace("-", "_")) for t in targets):
         line = next(x for x in help_text.splitlines() if x.startswith(f"{target}:"))
         text = (REPO / "conf" / "experiment" / f"{experiment}.yaml").read_text()
         import yaml
