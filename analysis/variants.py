@@ -76,8 +76,9 @@ def paired_runs(
     Returns
     -------
     tuple of pandas.DataFrame
-        The base trials of the standard planners in the cells the variants ran, and the variant
-        trials renamed to their standard planner, so that (env, human, planner, trial) pairs them.
+        The base trials of the standard planners that a variant trial pairs with, and those
+        variant trials renamed to their standard planner, so that (env, human, planner, trial)
+        pairs them: a variant run of a few trials is compared with the same few trials.
 
     Raises
     ------
@@ -90,8 +91,10 @@ def paired_runs(
     cells = set(zip(mine["env"], mine["human"], strict=True))
     in_cells = np.array([(e, h) in cells for e, h in zip(base["env"], base["human"], strict=True)])
     keep = base["planner"].isin([s for s, _ in pairs]).to_numpy() & in_cells
-    standard = base.loc[keep].copy()
     keys = list(KEY_COLUMNS)
+    common = base.loc[keep, keys].merge(mine[keys], on=keys)
+    standard = base.loc[keep].merge(common, on=keys)
+    mine = mine.merge(common, on=keys)
     merged = standard[[*keys, "seed"]].merge(mine[[*keys, "seed"]], on=keys, suffixes=("", "_v"))
     for name, variant in pairs:
         if not (merged["planner"] == name).any():

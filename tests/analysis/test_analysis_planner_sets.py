@@ -110,6 +110,23 @@ def test_variants_are_paired_with_their_standard_planners(tmp_path: Path) -> Non
     assert (out / "fig_variants.png").stat().st_size > 0
 
 
+def test_a_partial_variant_run_is_compared_with_the_same_trials(tmp_path: Path) -> None:
+    """A variant run of a few trials (a slice of its experiment) counts the standard planner's
+    trials, goals reached and unsafe collisions over those trials only, not the whole cell."""
+    base = synthetic.write_sweep(tmp_path / "base", synthetic.all_keys(planners=("ca",)))
+    keys = synthetic.all_keys(envs=("env1",), humans=("indep",), planners=("ca_pn",), n_trials=2)
+    variant = synthetic.write_sweep(tmp_path / "variant", keys)
+    out = tmp_path / "paired"
+    arguments = [str(base.root), str(variant.root), "--pair", "ca=ca_pn", "--out", str(out)]
+    assert variants_main(arguments) == 0
+    text = (out / "VARIANTS.md").read_text()
+    section = text.split("## Trials reaching the goal and unsafe collisions")[1]
+    (row,) = [line for line in section.splitlines() if line.startswith("| CA | ")]
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[1] == "2" and cells[6] == "2"  # trials: standard, variant
+    assert int(cells[2]) <= 2 and int(cells[7]) <= 2  # goals reached among them
+
+
 def test_variants_refuse_trials_that_are_not_paired(tmp_path: Path) -> None:
     base = synthetic.write_sweep(tmp_path / "base", synthetic.all_keys(planners=("ca",)))
     variant = synthetic.write_sweep(tmp_path / "variant", synthetic.all_keys(planners=("ca_pn",)))
