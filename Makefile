@@ -141,7 +141,8 @@ report-ablation: $(STAMP) ## Check results/ablation/report against its rebuild f
 # planners' run of the same seeds (analysis.variants): its baseline is a per-trial table of
 # that run on the variants' environments, written by `analysis.ablation baseline` from the
 # committed records and committed beside the variants, so that the pairing is rebuilt from
-# the variants' folder alone.
+# the variants' folder alone. A run target creates its report folders first: a report check
+# compares with a folder that exists (on a first run, an empty one, which UPDATE=1 fills).
 NOISE_AWARE_PAIRS := --pair ca=ca_pn --pair casi_06=casi_06_pn --pair casi_03=casi_03_pn
 NOISE_AWARE_BASELINE := $(RESULTS)/noise_aware/paper_baseline_trials.csv
 STRESS_PN_BASELINE := $(RESULTS)/stress_pn/stress_baseline_trials.csv
@@ -150,6 +151,7 @@ STRESS_PN_BASELINE := $(RESULTS)/stress_pn/stress_baseline_trials.csv
 stress: $(STAMP) ## Stress test: a lunging human, planners none/CA/CASI (600 trials), records and report (results/stress/)
 	$(PY) -m pipeline.run -m experiment=stress results_dir=$(RESULTS)/stress hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/stress $(RESULTS)/stress/records --force --margin $(CONTACT_MARGIN)
+	mkdir -p $(RESULTS)/stress/report $(RESULTS)/stress/impacts
 	$(MAKE) --no-print-directory report-stress UPDATE=1
 
 .PHONY: report-stress
@@ -163,6 +165,7 @@ noise-aware: $(STAMP) ## Noise-aware ellipsoids: the *_pn planners on env1+env2,
 	$(PY) -m pipeline.run -m experiment=noise_aware results_dir=$(RESULTS)/noise_aware hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/noise_aware $(RESULTS)/noise_aware/records --force --margin $(CONTACT_MARGIN)
 	$(PY) -m analysis.ablation baseline $(RESULTS)/paper/records $(NOISE_AWARE_BASELINE) --envs env1,env2
+	mkdir -p $(RESULTS)/noise_aware/report $(RESULTS)/noise_aware/paired
 	$(MAKE) --no-print-directory report-noise-aware UPDATE=1
 
 .PHONY: report-noise-aware
@@ -177,6 +180,7 @@ stress-pn: $(STAMP) ## Stress test with the noise-aware planners (450 trials), r
 	$(PY) -m pipeline.run -m experiment=stress_pn results_dir=$(RESULTS)/stress_pn hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/stress_pn $(RESULTS)/stress_pn/records --force --margin $(CONTACT_MARGIN)
 	$(PY) -m analysis.ablation baseline $(RESULTS)/stress/records $(STRESS_PN_BASELINE) --envs env1,env2,env3,env4,env5
+	mkdir -p $(RESULTS)/stress_pn/report $(RESULTS)/stress_pn/impacts $(RESULTS)/stress_pn/paired
 	$(MAKE) --no-print-directory report-stress-pn UPDATE=1
 
 .PHONY: report-stress-pn
@@ -191,6 +195,7 @@ stress-fast: $(STAMP) ## Stress test with a fast robot (control bound 0.35, goal
 	$(PY) -m pipeline.tools.nlp_cache build --jobs $(JOBS) --experiment stress_fast
 	$(PY) -m pipeline.run -m experiment=stress_fast results_dir=$(RESULTS)/stress_fast hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/stress_fast $(RESULTS)/stress_fast/records --force --margin $(CONTACT_MARGIN)
+	mkdir -p $(RESULTS)/stress_fast/report $(RESULTS)/stress_fast/impacts
 	$(MAKE) --no-print-directory report-stress-fast UPDATE=1
 
 .PHONY: report-stress-fast
