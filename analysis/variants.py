@@ -76,8 +76,9 @@ def paired_runs(
     Returns
     -------
     tuple of pandas.DataFrame
-        The base trials of the standard planners in the cells the variants ran, and the variant
-        trials renamed to their standard planner, so that (env, human, planner, trial) pairs them.
+        The base trials of the standard planners that a variant trial pairs with, and those
+        variant trials renamed to their standard planner, so that (env, human, planner, trial)
+        pairs them: a variant run of a few trials is compared with the same few trials.
 
     Raises
     ------
@@ -90,8 +91,10 @@ def paired_runs(
     cells = set(zip(mine["env"], mine["human"], strict=True))
     in_cells = np.array([(e, h) in cells for e, h in zip(base["env"], base["human"], strict=True)])
     keep = base["planner"].isin([s for s, _ in pairs]).to_numpy() & in_cells
-    standard = base.loc[keep].copy()
     keys = list(KEY_COLUMNS)
+    common = base.loc[keep, keys].merge(mine[keys], on=keys)
+    standard = base.loc[keep].merge(common, on=keys)
+    mine = mine.merge(common, on=keys)
     merged = standard[[*keys, "seed"]].merge(mine[[*keys, "seed"]], on=keys, suffixes=("", "_v"))
     for name, variant in pairs:
         if not (merged["planner"] == name).any():
@@ -121,6 +124,50 @@ def step_containment(trials: pd.DataFrame) -> pd.DataFrame:
             row[metric] = float(np.sum(rates * steps) / np.sum(steps))
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def outcome_counts(trials: pd.DataFrame) -> pd.DataFrame:
+    """Per planner: trials, trials that reached the goal (S8), trials with an unsafe collision
+    and the unsafe collisions in all (columns ``n_trials``, ``n_reached``, ``n_unsafe_trials``,
+    ``n_unsafe_collisions``)."""
+    frame = trials.assign(
+        reached=trials["reached_goal"].astype(bool),
+        unsafe_trial=trials["n_unsafe_collisions"] > 0,
+    )
+    return (
+        frame.groupby("planner")
+        .agg(
+            n_trials=("trial", "size"),
+            n_reached=("reached", "sum"),
+            n_unsafe_trials=("unsafe_trial", "sum"),
+            n_unsafe_collisions=("n_unsafe_collisions", "sum"),
+        )
+        .reset_index()
+    )
+
+
+def _outcome_lines(
+    standard: pd.DataFrame, variants: pd.DataFrame, pairs: Sequence[tuple[str, str]]
+) -> list[str]:
+    """The table of trials reaching the goal and unsafe collisions, standard beside variant."""
+    lines = [
+        "## Trials reaching the goal and unsafe collisions",
+        "",
+        "| planner | trials | reached the goal | with an unsafe collision | unsafe collisions | "
+        "variant | trials | reached the goal | with an unsafe collision | unsafe collisions |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    a, b = outcome_counts(standard), outcome_counts(variants)
+    for name, variant in pairs:
+        cells = []
+        for frame, label in ((a, planner_label(name)), (b, planner_label(variant))):
+            r = frame.loc[frame["planner"] == name].iloc[0]
+            cells.append(
+                f"{label} | {int(r['n_trials'])} | {int(r['n_reached'])} | "
+                f"{int(r['n_unsafe_trials'])} | {int(r['n_unsafe_collisions'])}"
+            )
+        lines.append(f"| {cells[0]} | {cells[1]} |")
+    return [*lines, ""]
 
 
 def _p(p: float) -> str:
@@ -167,8 +214,8 @@ def variants_markdown(
             f"{ra['containment_velocity_rate']:.3f} | {label[name][1]} | {rb['n_steps']} | "
             f"{rb['containment_position_rate']:.3f} | {rb['containment_velocity_rate']:.3f} |"
         )
+    lines += ["", *_outcome_lines(standard, variants, pairs)]
     lines += [
-        "",
         "## Pooled over the cells: trial means and paired tests",
         "",
         "| metric | standard | variant | n | mean standard | mean variant | difference | p | "

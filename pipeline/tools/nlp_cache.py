@@ -9,7 +9,8 @@ others (``conf/planner/*.yaml``), such as the extensions' ``none``, ``pfl`` or `
 is ``none``'s: same library). ``--experiment`` takes the planners of that experiment's sweep
 (``hydra.sweeper.params.planner`` of ``conf/experiment/NAME.yaml``, e.g. ``omega_curve``: one
 library per Omega_max and GP buffer size, since Omega_max is a constant of the compiled NLP, S5),
-composed with ``experiment=NAME``.
+composed with ``experiment=NAME``, whose config may change the NLP too (``robot.control_bound``
+is baked into it, S6.1: ``experiment=stress_fast`` needs its own libraries).
 """
 
 from __future__ import annotations
