@@ -57,7 +57,7 @@ from pipeline.campaign.runner import (  # noqa: E402
     trial_line,
 )
 from pipeline.loop.context import TrialContext  # noqa: E402
-from pipeline.settings.compose import compose_config  # noqa: E402
+from pipeline.settings.compose import compose_config, reuse_mode_probe  # noqa: E402
 from pipeline.settings.config import (  # noqa: E402
     TrialSettings,
     blame,
@@ -326,8 +326,11 @@ def cli(entry: Callable[[], Any] = main) -> int:
     Hydra prints an exception as a trimmed traceback (and chains the sweeper's pre-flight
     errors); here an invalid config or override becomes the whole output, one or two lines on
     stderr, and exit status 2. Any other exception keeps its traceback. With
-    ``HYDRA_FULL_ERROR=1`` set by the user, everything is raised as Hydra would.
+    ``HYDRA_FULL_ERROR=1`` set by the user, everything is raised as Hydra would. Hydra's
+    probe of ``hydra.mode`` is reused (:func:`pipeline.settings.compose.reuse_mode_probe`): the
+    config is composed once, not twice, before the job starts.
     """
+    reuse_mode_probe()
     user_full = os.environ.get("HYDRA_FULL_ERROR")
     os.environ["HYDRA_FULL_ERROR"] = "1"  # let the exception reach us instead of Hydra's printer
     try:

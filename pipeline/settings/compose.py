@@ -7,12 +7,17 @@ runs outside ``python -m pipeline.run`` (the benchmarks, the NLP cache, tests).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import os
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
 from hydra import compose, initialize_config_dir
-from omegaconf import OmegaConf
+from hydra._internal.config_loader_impl import ConfigLoaderImpl
+from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.types import RunMode
+from omegaconf import DictConfig, OmegaConf
 
 from envs2d.files import CONF_DIR
 from pipeline.settings.config import TrialSettings, build_settings
@@ -46,3 +51,117 @@ def compose_config(
 def compose_settings(overrides: list[str]) -> TrialSettings:
     """Settings of one trial from the project's configs and ``overrides``."""
     return build_settings(compose_config(overrides))
+
+
+# ---------------------------------------------------------------- Hydra's mode probe, reused
+#
+# ``@hydra.main`` composes the config twice before a job starts: ``Hydra.get_mode`` composes
+# it only to read ``hydra.mode``, then ``Hydra.run`` / ``Hydra.multirun`` compose it again
+# with ``hydra.mode=RUN`` (or ``MULTIRUN``) appended to the overrides. One composition costs
+# 0.15-0.2 s of CPU, a tenth of a single trial's start-up (docs/performance.md).
+# :func:`reuse_mode_probe` keeps the probe's composition and hands it, once, to the call that
+# follows, with that one override applied by Hydra's own code.
+
+
+@dataclass
+class _Probe:
+    """The composition of ``Hydra.get_mode``, kept for the composition that follows it."""
+
+    loader: ConfigLoaderImpl
+    context: tuple[Any, ...]
+    """:func:`_context`: what a composition reads besides its overrides and files."""
+    overrides: tuple[str, ...]
+    config: DictConfig
+
+
+#: The one kept probe (taken, or dropped, by the next composition).
+_PROBE: list[_Probe] = []
+
+
+def _context(config_name: str | None, from_shell: bool) -> tuple[Any, ...]:
+    """What a composition reads besides its overrides and config files: the config's name, the
+    working directory (``hydra.runtime.cwd``) and the environment (``hydra.job.env_copy``)."""
+    return (config_name, from_shell, os.getcwd(), tuple(sorted(os.environ.items())))
+
+
+def _probe(
+    load: Callable[..., DictConfig],
+    loader: ConfigLoaderImpl,
+    config_name: str | None,
+    overrides: list[str],
+    from_shell: bool,
+) -> DictConfig:
+    """``Hydra.get_mode``'s composition, done in RUN mode so that both modes can reuse it.
+
+    The modes compose alike except that MULTIRUN skips a config group left ``???``, where RUN
+    fails; so a RUN composition that succeeds is also the MULTIRUN one. When it fails, the
+    MULTIRUN composition Hydra asked for is done and nothing is kept.
+    """
+    _PROBE.clear()
+    try:
+        config = load(loader, config_name, overrides, RunMode.RUN, from_shell, False)
+    except Exception:  # Hydra's own probe then decides (get_mode ignores its failure)
+        return load(loader, config_name, overrides, RunMode.MULTIRUN, from_shell, False)
+    _PROBE.append(_Probe(loader, _context(config_name, from_shell), tuple(overrides), config))
+    return config
+
+
+def _take_probe(
+    loader: ConfigLoaderImpl,
+    config_name: str | None,
+    overrides: Sequence[str],
+    run_mode: RunMode,
+    from_shell: bool,
+    validate: bool,
+) -> DictConfig | None:
+    """The kept probe, if this composition is the one ``Hydra.run``/``multirun`` makes after
+    it (the same overrides, plus the ``hydra.mode`` that ``_run_app`` appends); else None.
+    The probe is given away once: a later composition composes afresh."""
+    if not _PROBE:
+        return None
+    probe = _PROBE.pop()
+    mode_override = f"hydra.mode={run_mode.name}"
+    unchanged = tuple(overrides) == probe.overrides and probe.config.hydra.mode == run_mode
+    appended = tuple(overrides) == (*probe.overrides, mode_override)
+    if probe.loader is not loader or probe.context != _context(config_name, from_shell):
+        return None
+    if not (unchanged or (appended and probe.config.hydra.mode is None)):
+        return None
+    parsed = OverridesParser.create().parse_overrides(overrides=list(overrides))
+    if validate:  # as Hydra validates before composing (a sweep in a single run is refused)
+        ConfigLoaderImpl.validate_sweep_overrides_legal(parsed, run_mode, from_shell)
+    if appended:
+        ConfigLoaderImpl._apply_overrides_to_config([parsed[-1]], probe.config)
+        probe.config.hydra.overrides.hydra.append(mode_override)
+    return probe.config
+
+
+def reuse_mode_probe() -> None:
+    """Make ``@hydra.main`` compose its config once instead of twice (see above).
+
+    Installed by ``python -m pipeline.run`` (:func:`pipeline.run.cli`); idempotent. Every other
+    composition (the sweep's pre-flight, the launchers' jobs) is Hydra's, unchanged.
+    """
+    if hasattr(ConfigLoaderImpl.load_configuration, "hydra_load"):
+        return
+    load = ConfigLoaderImpl.load_configuration
+
+    def load_configuration(
+        self: ConfigLoaderImpl,
+        config_name: str | None,
+        overrides: list[str],
+        run_mode: RunMode,
+        from_shell: bool = True,
+        validate_sweep_overrides: bool = True,
+    ) -> DictConfig:
+        kept = _take_probe(
+            self, config_name, overrides, run_mode, from_shell, validate_sweep_overrides
+        )
+        if kept is not None:
+            return kept
+        if run_mode == RunMode.MULTIRUN and not validate_sweep_overrides:  # Hydra.get_mode
+            return _probe(load, self, config_name, overrides, from_shell)
+        return load(self, config_name, overrides, run_mode, from_shell, validate_sweep_overrides)
+
+    load_configuration.hydra_load = load  # type: ignore[attr-defined]  # Hydra's own
+    ConfigLoaderImpl.load_configuration = load_configuration  # type: ignore[method-assign]
