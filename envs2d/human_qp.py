@@ -16,7 +16,6 @@ from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
-import scipy.linalg
 
 from envs2d.behaviour import CostWeights
 from envs2d.grid import FloatArray
@@ -233,6 +232,8 @@ def _solve_with_terminal_rest(
     Terminal rest ``v_N = v_0 + c^T u = 0`` with ``c = rest_row = (D / mH) 1``: the KKT
     system solved through its Schur complement, with a Cholesky factor of ``hessian``.
     """
+    import scipy.linalg  # here, not at start-up (docs/performance.md)
+
     try:
         factor = scipy.linalg.cho_factor(hessian)
     except np.linalg.LinAlgError as error:

@@ -21,7 +21,6 @@ enters the next step's human plan and the original's Hermite collision judging (
 from __future__ import annotations
 
 import numpy as np
-from scipy.interpolate import interp1d
 
 from envs2d.grid import FloatArray
 
@@ -81,6 +80,8 @@ def _held_accelerations(
     """The original's grid times, shape ``(n_grid + 1,)``, and the accelerations on them,
     ``(n_grid + 1, 2)``: the controls held by ``interp1d(kind="zero")`` on the knots ``0, D,
     ..., (N - 1) D`` and zero after the last knot, divided by the mass (module notes)."""
+    from scipy.interpolate import interp1d  # here, not at start-up (docs/performance.md)
+
     horizon = controls.shape[0]
     end_time = (horizon - 1) * control_step
     hold = interp1d(

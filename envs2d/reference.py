@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 import numpy.typing as npt
-from scipy.interpolate import CubicSpline
 
 from envs2d.grid import Cell, FloatArray
 from envs2d.mdp import Policy
+
+if TYPE_CHECKING:  # imported where the spline is built: scipy.interpolate is slow to import
+    from scipy.interpolate import CubicSpline
 
 
 @dataclass(frozen=True)
@@ -89,6 +92,8 @@ def reference_trajectory(
     -------
     Reference
     """
+    from scipy.interpolate import CubicSpline  # here, not at start-up (docs/performance.md)
+
     params = params if params is not None else ReferenceParams()
     p = np.asarray(position, dtype=float)
     cells = reference_cells(policy, policy.grid.cell_of(p), params.min_cells)

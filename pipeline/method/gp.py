@@ -15,6 +15,9 @@ The CasADi twin of the posterior is :mod:`pipeline.method.gp_casadi`; both use
 
 from __future__ import annotations
 
+# scipy.linalg and scipy.optimize are imported in the functions that use them, not here: they
+# take a third of a trial's start-up to import, and a sweep's main process never fits a GP
+# (docs/performance.md).
 import math
 import warnings
 from dataclasses import dataclass, field
@@ -22,8 +25,6 @@ from functools import cached_property
 from typing import Any
 
 import numpy as np
-import scipy.linalg
-import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
@@ -223,6 +224,8 @@ def negative_log_marginal_likelihood(
         Its gradient with respect to ``log_parameters``. A dimension along which the inputs never
         vary has ``squared_differences[d] == 0`` and thus an exactly zero gradient (S3).
     """
+    import scipy.linalg
+
     n_in = squared_differences.shape[0]
     n = target.shape[0]
     signal_variance = math.exp(log_parameters[0])
@@ -406,6 +409,8 @@ def _fit_output(
 ) -> FloatArray:
     """L-BFGS-B over output ``j``'s log-parameters from ``start`` (S3); warns if it did not
     converge (on behalf of :func:`fit_hyperparameters`'s caller)."""
+    import scipy.optimize
+
     result = scipy.optimize.minimize(
         _guarded_objective,
         start,
@@ -456,6 +461,8 @@ def _logexp_gradient_factor(theta: FloatArray) -> FloatArray:
 
 def _gpy_cholesky(matrix: FloatArray) -> FloatArray:
     """GPy's ``jitchol``: LAPACK ``dpotrf``, then growing diagonal jitter on failure."""
+    import scipy.linalg
+
     factor, info = scipy.linalg.lapack.dpotrf(matrix, lower=1)
     if info == 0:
         return np.tril(factor)
@@ -475,6 +482,8 @@ def _gpy_cholesky(matrix: FloatArray) -> FloatArray:
 
 def _gpy_scaled_distance(inputs: FloatArray, lengthscales: FloatArray) -> FloatArray:
     """GPy's stationary-kernel distance ``r``: expanded squares, zero diagonal, clipped at 0."""
+    import scipy.linalg
+
     scaled = inputs / lengthscales
     squares = np.sum(np.square(scaled), axis=1)
     gram = scipy.linalg.blas.dsyrk(1.0, scaled)  # upper triangle of X X^T, as GPy's tdot
@@ -514,6 +523,8 @@ def gpy_negative_log_likelihood(
     numpy.linalg.LinAlgError
         If the covariance cannot be factorised even with GPy's jitter.
     """
+    import scipy.linalg
+
     n, n_in = inputs.shape
     theta = _logexp(optimizer_array)
     signal_variance, lengthscales, noise = theta[0], theta[1 : 1 + n_in], theta[1 + n_in]
@@ -546,6 +557,8 @@ def _fit_output_gpy(
     inputs: FloatArray, target: FloatArray, start: FloatArray, max_iterations: int
 ) -> FloatArray:
     """One output's GPy fit (:func:`fit_hyperparameters_gpy`); returns ``theta`` at the optimum."""
+    import scipy.optimize
+
     last_parameter_gradient = np.zeros_like(start)
 
     def objective(x: FloatArray) -> tuple[float, FloatArray]:
@@ -694,6 +707,8 @@ class GPPosterior:
     variance_cholesky: FloatArray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
+        import scipy.linalg
+
         z, y = _check_data(self.inputs, self.targets)
         hp = self.hyperparameters
         if z.shape[1] != hp.n_in or y.shape[1] != hp.n_out:
@@ -736,6 +751,8 @@ class GPPosterior:
     @cached_property
     def inverse_cholesky(self) -> FloatArray:
         """Inverse of the variance's Cholesky factors (lower triangular), shape (n_out, n, n)."""
+        import scipy.linalg
+
         identity = np.eye(self.n_points)
         out = np.stack(
             [
@@ -763,6 +780,8 @@ class GPPosterior:
         return point[None, :]
 
     def _predict(self, query: FloatArray) -> tuple[FloatArray, FloatArray]:
+        import scipy.linalg
+
         hp = self.hyperparameters
         mean = np.empty((query.shape[0], hp.n_out))
         variance = np.empty((query.shape[0], hp.n_out))
