@@ -180,6 +180,10 @@ nlp-cache: $(STAMP) ## Compile the planners' NLPs into the on-disk cache (once p
 bench: $(STAMP) ## Planner and trial benchmark: prints PlanTime, trial wall time, memory
 	$(PY) -m pipeline.tools.bench --jobs $(JOBS)
 
+.PHONY: bench-startup
+bench-startup: $(STAMP) ## A single trial's start-up (spawn to trial start) and trial time, median of 5 runs
+	$(PY) -m pipeline.tools.bench_startup
+
 .PHONY: bench-sweep
 bench-sweep: nlp-cache ## A fixed 90-trial sweep on 1 and 2 workers: trials/s, speed-up, overhead share
 	$(PY) -m pipeline.tools.bench_sweep
