@@ -102,18 +102,33 @@ ablation: $(STAMP) ## Every fidelity switch flipped alone on env1+env2 (7560 tri
 # checks is left untouched either way.
 CHECK = $(PY) -m analysis.check_report $(if $(UPDATE),--update)
 
+# The checks are independent processes (each report its own temporary folder), so a report
+# target runs them side by side, REPORT_JOBS at a time (default: the cores), every line passed on
+# as it is written (--output-sync=line): check_report names the report it starts and ends with
+# how long it took. Each check of `make report` is a target of its own (check-*).
+REPORT_JOBS ?= $(JOBS)
+PARALLEL = $(MAKE) --no-print-directory -j$(REPORT_JOBS) --output-sync=line
+REPORT_CHECKS := check-paper $(if $(wildcard $(RESULTS)/paper_original/records),check-paper-original) \
+  $(if $(wildcard $(RESULTS)/human_unaware/records),check-human-unaware) \
+  $(if $(wildcard $(RESULTS)/ablation/summaries),check-ablation)
+
 .PHONY: report
 report: $(STAMP) ## Check every committed report against its rebuild from the committed records (writes nothing; UPDATE=1 replaces one that differs)
+	@$(PARALLEL) $(REPORT_CHECKS)
+
+.PHONY: report-all
+report-all: $(STAMP) ## make report, report-stress, report-noise-aware: every committed report, REPORT_JOBS checks at a time
+	@$(PARALLEL) $(REPORT_CHECKS) check-stress check-impacts check-noise-aware check-paired
+
+.PHONY: check-paper check-paper-original check-human-unaware check-ablation
+check-paper:
 	$(CHECK) $(RESULTS)/paper/records $(RESULTS)/paper/report
-	@if [ -d $(RESULTS)/paper_original/records ]; then \
-	  $(CHECK) $(RESULTS)/paper_original/records $(RESULTS)/paper_original/report; \
-	fi
-	@if [ -d $(RESULTS)/human_unaware/records ]; then \
-	  $(CHECK) $(RESULTS)/human_unaware/records $(RESULTS)/human_unaware/report; \
-	fi
-	@if [ -d $(RESULTS)/ablation/summaries ]; then \
-	  $(ABLATION_CHECK); \
-	fi
+check-paper-original:
+	$(CHECK) $(RESULTS)/paper_original/records $(RESULTS)/paper_original/report
+check-human-unaware:
+	$(CHECK) $(RESULTS)/human_unaware/records $(RESULTS)/human_unaware/report
+check-ablation:
+	$(ABLATION_CHECK)
 
 .PHONY: human-unaware
 human-unaware: $(STAMP) ## The earlier human (fidelity.human_plan=unaware) on env1+env2 (540 trials), the "before" of the human's fix (results/human_unaware/)
@@ -133,7 +148,7 @@ ABLATION_CHECK = $(CHECK) $(RESULTS)/ablation/report --writer "analysis.ablation
 
 .PHONY: report-ablation
 report-ablation: $(STAMP) ## Check results/ablation/report against its rebuild from results/ablation/ alone (UPDATE=1 replaces it)
-	$(ABLATION_CHECK)
+	@$(MAKE) --no-print-directory check-ablation
 
 # Beyond the paper (docs/extensions.md): the stress test of the safe-impact constraint and the
 # noise-aware ellipsoids, each a sweep whose compact records and report are committed.
@@ -147,7 +162,12 @@ stress: $(STAMP) ## Stress test: a lunging human, planners none/CA/CASI (600 tri
 
 .PHONY: report-stress
 report-stress: $(STAMP) ## Check results/stress/report and impacts against their rebuild (UPDATE=1 replaces them)
+	@$(PARALLEL) check-stress check-impacts
+
+.PHONY: check-stress check-impacts
+check-stress:
 	$(CHECK) $(RESULTS)/stress/records $(RESULTS)/stress/report
+check-impacts:
 	$(CHECK) $(RESULTS)/stress/impacts --writer "analysis.impacts $(RESULTS)/stress/records"
 
 .PHONY: noise-aware
@@ -158,7 +178,12 @@ noise-aware: $(STAMP) ## Noise-aware ellipsoids: the *_pn planners on env1, H-In
 
 .PHONY: report-noise-aware
 report-noise-aware: $(STAMP) ## Check results/noise_aware/report and its pairing with results/paper against their rebuild (UPDATE=1 replaces them)
+	@$(PARALLEL) check-noise-aware check-paired
+
+.PHONY: check-noise-aware check-paired
+check-noise-aware:
 	$(CHECK) $(RESULTS)/noise_aware/records $(RESULTS)/noise_aware/report
+check-paired:
 	$(CHECK) $(RESULTS)/noise_aware/paired \
 	  --writer "analysis.variants $(RESULTS)/noise_aware/paper_baseline_trials.csv $(RESULTS)/noise_aware/records $(NOISE_AWARE_PAIRS)"
 

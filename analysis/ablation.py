@@ -48,7 +48,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.claims import evaluate_claims
-from analysis.collect import InputError, gather, trials_frame, write_csv
+from analysis.collect import InputError, gather, gather_cell, trials_frame, write_csv
 from analysis.compare import POOLED, compare_runs, load_run, shared_metrics
 from analysis.stats import pooled_tests
 from analysis.tables import human_label, order_planners, planner_label
@@ -388,7 +388,7 @@ def paths_figure(
 ) -> Path:
     """Both agents' paths (1-s resolution, from the records' step states) of a few trials
     under several profiles: one row per profile, one column per trial (I/O)."""
-    collections = {name: gather(root, exclude=[root / "report"]) for name, root in runs.items()}
+    collections = {name: gather_cell(root, env, human, planner) for name, root in runs.items()}
     fig, axes = plt.subplots(
         len(runs), len(trials), figsize=(2.6 * len(trials), 2.7 * len(runs)), squeeze=False
     )

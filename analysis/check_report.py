@@ -50,6 +50,7 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -522,6 +523,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(
             "expected REPORT_DIR with --writer" if args.writer else "expected RECORDS REPORT_DIR"
         )
+    started = time.perf_counter()
+    print(f"check_report: checking {args.paths[-1]} ...", flush=True)
     try:
         if args.writer:
             result = check_written(args.paths[0], args.writer, args.max_lines, args.update)
@@ -533,6 +536,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (FileNotFoundError, RuntimeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    took = f" ({time.perf_counter() - started:.0f} s)"
     tolerated = (
         f" ({len(result.tolerated)} of them equal within the relative tolerance {REL_TOL:g}: "
         f"{', '.join(result.tolerated)})"
@@ -543,7 +547,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"{result.report} is reproduced from {source}: {len(result.compared)} text "
             f"files identical{tolerated}, {len(result.figures)} figures regenerated (not "
-            "compared byte-wise); nothing written"
+            f"compared byte-wise); nothing written{took}"
         )
         return EXIT_OK
     for difference in result.differences:
@@ -551,12 +555,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if result.updated:
         print(
             f"{result.report} updated from {source}: {len(result.differences)} file(s) differed; "
-            f"wrote or removed {', '.join(result.updated)}"
+            f"wrote or removed {', '.join(result.updated)}{took}"
         )
         return EXIT_OK
     print(
         f"error: {len(result.differences)} file(s) of {result.report} differ from the rebuild "
-        f"from {source}; nothing was written (--update, or make report UPDATE=1, replaces them)",
+        f"from {source}; nothing was written (--update, or make report UPDATE=1, replaces them)"
+        f"{took}",
         file=sys.stderr,
     )
     return EXIT_DIFFERENT

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from analysis.compact import is_compact, load_compact_records
+from analysis.compact import CONDITION_SUFFIX, is_compact, load_compact_records, read_condition_file
 from analysis.records import (
     RECORD_FILE,
     LoadedManifest,
@@ -232,8 +232,7 @@ def canonical_record_path(root: Path, key: TrialKey) -> Path:
         return root / key.env / key.human / key.planner / f"trial_{key.trial:02d}" / RECORD_FILE
 
 
-def _choose(root: Path, key: TrialKey, records: Sequence[LoadedRecord]) -> LoadedRecord:
-    canonical = canonical_record_path(root, key)
+def _choose(canonical: Path, records: Sequence[LoadedRecord]) -> LoadedRecord:
     for record in records:
         if record.path == canonical:
             return record
@@ -338,23 +337,27 @@ def collect(loaded: LoadResult, manifest: LoadedManifest | None) -> Collection:
         mismatches and mixed-provenance findings.
     """
     by_key: dict[TrialKey, list[LoadedRecord]] = defaultdict(list)
+    canonical: dict[TrialKey, Path] = {}  # each key's path resolved once (a few syscalls each)
     mismatches = []
     for record in loaded.records:
         by_key[record.key].append(record)
-        if record.path != canonical_record_path(loaded.root, record.key):
+        if record.key not in canonical:
+            canonical[record.key] = canonical_record_path(loaded.root, record.key)
+        if record.path != canonical[record.key]:
             mismatches.append(PathMismatch(record.path, record.key))
     chosen: dict[TrialKey, LoadedRecord] = {}
     duplicates = []
     for key, group in sorted(by_key.items()):
-        used = _choose(loaded.root, key, group)
+        used = _choose(canonical[key], group)
         chosen[key] = used
         if len(group) > 1:
             aside = tuple(sorted(r.path for r in group if r is not used))
             duplicates.append(Duplicate(key, used.path, aside))
     if manifest is not None:
-        expected = tuple(sorted(set(manifest.trials)))
+        listed = set(manifest.trials)  # once: a set per key made this quadratic (3 s a report)
+        expected = tuple(sorted(listed))
         missing = tuple(k for k in expected if k not in chosen)
-        unexpected = tuple(k for k in sorted(chosen) if k not in set(expected))
+        unexpected = tuple(k for k in sorted(chosen) if k not in listed)
     else:
         expected = tuple(sorted(chosen))
         missing = ()
@@ -628,3 +631,38 @@ def gather(root: Path, exclude: Sequence[Path] = (), allow_unreadable: bool = Fa
             )
         raise InputError(f"{root} is empty: no {RECORD_FILE} and no manifest.json found")
     return collect(loaded, manifest)
+
+
+def gather_cell(root: Path, env: str, human: str, planner: str) -> Collection:
+    """The records of one (env, behaviour, planner) cell under ``root`` (I/O).
+
+    In a compact directory only the cell's condition file is decoded (a figure of a few trials
+    of one cell needs neither the other 1300 records nor their checks); its records are chosen
+    by :func:`collect` as :func:`gather` chooses them. Any other directory, or a compact one
+    without that file, is read whole by :func:`gather`.
+
+    Parameters
+    ----------
+    root
+        The sweep directory.
+    env, human, planner
+        The cell.
+
+    Returns
+    -------
+    Collection
+        The cell's records (all of ``root``'s when it is not compact).
+
+    Raises
+    ------
+    InputError
+        As :func:`gather`, or if the cell's condition file is malformed.
+    """
+    path = root / env / human / f"{planner}{CONDITION_SUFFIX}"
+    if not (root.is_dir() and is_compact(root) and path.is_file()):
+        return gather(root, exclude=[root / "report"])
+    try:
+        records = sorted(read_condition_file(path, root), key=lambda r: r.path)
+    except RecordError as exc:
+        raise InputError(f"malformed compact records: {exc}") from None
+    return collect(LoadResult(root, tuple(records)), None)

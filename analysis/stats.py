@@ -316,16 +316,30 @@ def match_pairs(trials: pd.DataFrame, metric: str, planner_a: str, planner_b: st
     usable = trials.loc[(trials["status"] == "ok") & np.isfinite(trials[metric].astype(float))]
     side_a = usable.loc[usable["planner"] == planner_a, [*PAIR_COLUMNS, metric]]
     side_b = usable.loc[usable["planner"] == planner_b, [*PAIR_COLUMNS, metric]]
-    merged = side_a.merge(
-        side_b, on=PAIR_COLUMNS, how="inner", suffixes=("_a", "_b"), validate="one_to_one"
-    ).sort_values(PAIR_COLUMNS, kind="stable")
+    # The inner join of the two sides on the pair key, sorted by the key: what
+    # ``side_a.merge(side_b, on=PAIR_COLUMNS, validate="one_to_one").sort_values(PAIR_COLUMNS)``
+    # gives, by a dict of the keys (a pandas merge per call cost ~50 ms, 216 calls a report).
+    keys_a, keys_b = _pair_keys(side_a), _pair_keys(side_b)
+    where_b = {key: i for i, key in enumerate(keys_b)}
+    if len(set(keys_a)) != len(keys_a) or len(where_b) != len(keys_b):
+        raise pd.errors.MergeError(
+            f"match_pairs: a (env, human, trial) key occurs twice for {planner_a} or {planner_b}"
+        )
+    matched = sorted((key, i, where_b[key]) for i, key in enumerate(keys_a) if key in where_b)
+    index_a = np.array([i for _, i, _ in matched], dtype=int)
+    index_b = np.array([j for _, _, j in matched], dtype=int)
     return MatchedPairs(
-        keys=merged[PAIR_COLUMNS].reset_index(drop=True),
-        x=merged[f"{metric}_a"].to_numpy(dtype=float),
-        y=merged[f"{metric}_b"].to_numpy(dtype=float),
+        keys=side_a[PAIR_COLUMNS].iloc[index_a].reset_index(drop=True),
+        x=side_a[metric].to_numpy(dtype=float)[index_a],
+        y=side_b[metric].to_numpy(dtype=float)[index_b],
         n_a=len(side_a),
         n_b=len(side_b),
     )
+
+
+def _pair_keys(side: pd.DataFrame) -> list[tuple[Any, ...]]:
+    """The (env, human, trial) key of every row of ``side``, in row order."""
+    return list(zip(*(side[column].tolist() for column in PAIR_COLUMNS), strict=True))
 
 
 def planner_pairs(planners: Sequence[str]) -> list[tuple[str, str]]:

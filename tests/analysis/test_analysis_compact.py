@@ -15,6 +15,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -22,7 +23,7 @@ from analysis import audit, compact
 from analysis.__main__ import main as analysis_main
 from analysis.check_report import REL_TOL, check_report, compare_text, writer_command
 from analysis.check_report import main as check_main
-from analysis.collect import InputError, gather, trials_frame
+from analysis.collect import InputError, gather, gather_cell, trials_frame
 from analysis.records import CONTACT_MARGIN, RecordError
 from tests.analysis import synthetic
 
@@ -257,6 +258,41 @@ def test_check_writes_nothing_and_update_replaces_only_what_differs(
     assert trials.stat().st_mtime_ns == trials_mtime
     again = check_report(compacted, report, update=True)
     assert again.ok and again.updated == ()
+
+
+def test_one_cell_of_a_compact_sweep_is_read_alone_and_as_gather_reads_it(
+    compacted: Path, sweep_template: synthetic.Sweep, tmp_path: Path
+) -> None:
+    whole = gather(compacted)
+    env, human, planner = next(iter(whole.expected_per_cell()))
+    cell = gather_cell(compacted, env, human, planner)
+    wanted = {
+        k: r
+        for k, r in whole.records.items()
+        if (k.env, k.human, k.planner) == (env, human, planner)
+    }
+    assert wanted and cell.records.keys() == wanted.keys()
+    for key, record in cell.records.items():
+        assert record.path == wanted[key].path and record.config_hash == wanted[key].config_hash
+        for mine, theirs in zip(record.steps, wanted[key].steps, strict=True):
+            np.testing.assert_array_equal(mine.robot_position, theirs.robot_position)
+    # only the cell's file is decoded: another cell's file, broken, does not stop it
+    other = next(
+        p
+        for p in compacted.glob("*/*/*.jsonl.gz")
+        if p != compacted / env / human / f"{planner}.jsonl.gz"
+    )
+    broken = tmp_path / "sweep"
+    shutil.copytree(compacted, broken)
+    (broken / other.relative_to(compacted)).write_bytes(b"not gzip")
+    assert gather_cell(broken, env, human, planner).records.keys() == wanted.keys()
+    with pytest.raises(InputError):
+        gather(broken)
+    # a raw sweep is read whole
+    assert (
+        gather_cell(sweep_template.root, env, human, planner).records.keys()
+        == gather(sweep_template.root).records.keys()
+    )
 
 
 def test_a_writer_command_is_checked_like_a_report(tmp_path: Path) -> None:

@@ -199,3 +199,40 @@ def test_min_attainable_p_of_small_sweeps() -> None:
     # Zeros are dropped (zero_method='wilcox'): the bound follows the non-zero count.
     res = signed_rank_test(np.array([0.0, 0.0, 1.0, 2.0, 3.0]), np.zeros(5))
     assert res.n_nonzero == 3 and res.min_attainable_p == pytest.approx(0.25)
+
+
+def test_match_pairs_equals_the_sorted_one_to_one_merge() -> None:
+    rng = np.random.default_rng(3)
+    rows = [
+        (env, human, planner, trial, float(rng.integers(0, 5)))
+        for env, human, planner, trial in product(("e2", "e1"), ("h", "g"), "ABC", range(12))
+        if rng.random() < 0.8  # some trials missing on either side
+    ]
+    frame = _trials(rows).sample(frac=1.0, random_state=1)
+    frame.loc[frame.index[::7], "n_itr"] = np.nan  # unusable metric
+    frame.loc[frame.index[::11], "status"] = "failed"
+    for a, b in (("A", "B"), ("C", "A"), ("B", "C")):
+        pairs = match_pairs(frame, "n_itr", a, b)
+        usable = frame.loc[(frame["status"] == "ok") & np.isfinite(frame["n_itr"])]
+        side = {
+            p: usable.loc[usable["planner"] == p, ["env", "human", "trial", "n_itr"]]
+            for p in (a, b)
+        }
+        merged = (
+            side[a]
+            .merge(side[b], on=["env", "human", "trial"], suffixes=("_a", "_b"))
+            .sort_values(["env", "human", "trial"], kind="stable")
+        )
+        pd.testing.assert_frame_equal(
+            pairs.keys, merged[["env", "human", "trial"]].reset_index(drop=True)
+        )
+        np.testing.assert_array_equal(pairs.x, merged["n_itr_a"].to_numpy())
+        np.testing.assert_array_equal(pairs.y, merged["n_itr_b"].to_numpy())
+        assert (pairs.n_a, pairs.n_b) == (len(side[a]), len(side[b]))
+        assert 0 < pairs.n_matched < min(pairs.n_a, pairs.n_b)
+
+
+def test_match_pairs_refuses_a_repeated_key() -> None:
+    frame = _trials([("e", "h", "A", 0, 1.0), ("e", "h", "A", 0, 2.0), ("e", "h", "B", 0, 3.0)])
+    with pytest.raises(pd.errors.MergeError, match="occurs twice"):
+        match_pairs(frame, "n_itr", "A", "B")
