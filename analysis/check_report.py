@@ -55,8 +55,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from analysis.__main__ import main as analysis_main
-from analysis.report import MACHINE_FILE, RUN_FILE
+from analysis.run_files import MACHINE_FILE, RUN_FILE
 
 TEXT_SUFFIXES = frozenset({".csv", ".md", ".tex", ".txt", ".json"})
 FIGURE_SUFFIXES = frozenset({".png", ".pdf"})
@@ -414,6 +413,9 @@ def check_report(
     if not records.is_dir():
         raise FileNotFoundError(f"{records} is not a directory")
     arguments = recorded_arguments(report) if report.is_dir() else ()
+
+    # Here, not at the top: a check of --writer commands needs none of the analysis' imports.
+    from analysis.__main__ import main as analysis_main
 
     def build(out: Path) -> int:
         messages = io.StringIO()

@@ -22,6 +22,7 @@ from analysis.collect import Collection
 from analysis.compact import is_compact
 from analysis.figures import Snapshot
 from analysis.records import relative_path
+from analysis.run_files import MACHINE_FILE, RUN_FILE
 from analysis.stats import (
     ALTERNATIVE,
     CORRECTION,
@@ -31,13 +32,6 @@ from analysis.stats import (
 )
 from analysis.tables import TABLE_METRICS, human_label, planner_label
 
-RUN_FILE = "analysis_run.json"
-"""How the report was built (command, options, records, package versions): not a function of the
-records alone, but the same on every rebuild with the same code, so a committed copy stays
-clean."""
-MACHINE_FILE = "analysis_machine.json"
-"""When, where and from which commit the analysis ran: different on every rebuild, so never
-committed (``.gitignore``) and never compared (:mod:`analysis.check_report`)."""
 MAX_LISTED = 40
 """Longest list of keys written into REPORT.md; the CSVs have all of them."""
 ANALYSIS_PACKAGES = ("numpy", "scipy", "pandas", "matplotlib")
