@@ -103,11 +103,12 @@ ablation: $(STAMP) ## Every fidelity switch flipped alone on env1+env2 (7560 tri
 CHECK = $(PY) -m analysis.check_report $(if $(UPDATE),--update)
 
 # The checks are independent processes (each report its own temporary folder), so a report
-# target runs them side by side, REPORT_JOBS at a time (default: the cores), every line passed on
-# as it is written (--output-sync=line): check_report names the report it starts and ends with
-# how long it took. Each check of `make report` is a target of its own (check-*).
+# target runs them side by side, REPORT_JOBS at a time (default: the cores). Their lines are
+# passed on as they are written (no --output-sync, which holds a job's lines until it ends), and
+# each names its report: check_report says which report it starts, and ends with how long it
+# took. Each check of `make report` is a target of its own (check-*).
 REPORT_JOBS ?= $(JOBS)
-PARALLEL = $(MAKE) --no-print-directory -j$(REPORT_JOBS) --output-sync=line
+PARALLEL = $(MAKE) --no-print-directory -j$(REPORT_JOBS)
 REPORT_CHECKS := check-paper $(if $(wildcard $(RESULTS)/paper_original/records),check-paper-original) \
   $(if $(wildcard $(RESULTS)/human_unaware/records),check-human-unaware) \
   $(if $(wildcard $(RESULTS)/ablation/summaries),check-ablation)

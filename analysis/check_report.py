@@ -54,6 +54,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TextIO
 
 from analysis.run_files import MACHINE_FILE, RUN_FILE
 
@@ -69,6 +70,8 @@ ABS_TOL = 1e-12
 """Absolute tolerance: a quantity that is 0 on one CPU may be 1e-17 on another."""
 NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 """A decimal number as the writers print it."""
+PROGRESS = "analysis: "
+"""How the analysis' progress lines begin (``analysis/__main__.py``)."""
 OUT = "{out}"
 """Stands for the temporary output directory in a ``--writer`` command."""
 
@@ -381,8 +384,30 @@ def _rebuild(
     )
 
 
+class _Messages(io.StringIO):
+    """The rebuild's output, kept for an error message; its progress lines (``analysis: ...``,
+    :data:`PROGRESS`) also passed on to ``stream``, each after the report's name (the checks of
+    ``make report`` run side by side)."""
+
+    def __init__(self, report: Path, stream: TextIO | None) -> None:
+        super().__init__()
+        self.report, self.stream, self.pending = report, stream, ""
+
+    def write(self, text: str) -> int:
+        self.pending += text
+        *lines, self.pending = self.pending.split("\n")
+        for line in lines:
+            if self.stream is not None and line.startswith(PROGRESS):
+                print(f"{self.report}: {line}", file=self.stream, flush=True)
+        return super().write(text)
+
+
 def check_report(
-    records: Path, report: Path, max_lines: int = MAX_LINES, update: bool = False
+    records: Path,
+    report: Path,
+    max_lines: int = MAX_LINES,
+    update: bool = False,
+    progress: TextIO | None = None,
 ) -> ReportCheck:
     """Rebuild the report of ``records`` in a temporary directory and compare it with ``report``.
 
@@ -396,6 +421,9 @@ def check_report(
         Differing lines kept per file.
     update
         Replace a differing report by its rebuild (:func:`update_report`).
+    progress
+        Where the rebuild's progress lines go (none if None; its other output is kept for an
+        error message only).
 
     Returns
     -------
@@ -418,7 +446,7 @@ def check_report(
     from analysis.__main__ import main as analysis_main
 
     def build(out: Path) -> int:
-        messages = io.StringIO()
+        messages = _Messages(report, progress)
         with contextlib.redirect_stdout(messages), contextlib.redirect_stderr(messages):
             status = analysis_main([str(records), "--out", str(out), *arguments])
         if status == 2:
@@ -533,7 +561,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             source = " and ".join(f"'python -m {w}'" for w in args.writer)
         else:
             records, report = args.paths
-            result = check_report(records, report, args.max_lines, args.update)
+            result = check_report(records, report, args.max_lines, args.update, sys.stdout)
             source = str(result.records)
     except (FileNotFoundError, RuntimeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import gzip
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -203,9 +204,15 @@ def test_check_report_passes_then_names_the_changed_cell(
     lines[1] = ",".join(cells)
     table.write_text("\n".join(lines) + "\n")
     assert check_main([str(compacted), str(report)]) == 1
-    err = capsys.readouterr().err
+    out, err = capsys.readouterr()
     assert "table2.csv: 1 differing line(s)" in err
     assert "line 2:" in err
+    # what is checked, said when it starts; how long it took, said when it ends (make report
+    # runs its checks side by side: each line names its report)
+    assert out.startswith(f"check_report: checking {report} ...\n")
+    assert f"{report}: analysis: reading the records of {compacted} (0 s)\n" in out
+    assert "wrote" not in out  # the rebuild's other lines are not passed on
+    assert re.search(r"nothing was written .*\(\d+ s\)$", err.strip())
 
 
 def test_check_report_names_missing_and_extra_files(
