@@ -108,18 +108,18 @@ CHECK = $(PY) -m analysis.check_report $(if $(UPDATE),--update)
 # each names its report: check_report says which report it starts, and ends with how long it
 # took. Each check of `make report` is a target of its own (check-*).
 REPORT_JOBS ?= $(JOBS)
-PARALLEL = $(MAKE) --no-print-directory -j$(REPORT_JOBS)
+PARALLEL = --no-print-directory -j$(REPORT_JOBS)
 REPORT_CHECKS := check-paper $(if $(wildcard $(RESULTS)/paper_original/records),check-paper-original) \
   $(if $(wildcard $(RESULTS)/human_unaware/records),check-human-unaware) \
   $(if $(wildcard $(RESULTS)/ablation/summaries),check-ablation)
 
 .PHONY: report
 report: $(STAMP) ## Check every committed report against its rebuild from the committed records (writes nothing; UPDATE=1 replaces one that differs)
-	@$(PARALLEL) $(REPORT_CHECKS)
+	@$(MAKE) $(PARALLEL) $(REPORT_CHECKS)
 
 .PHONY: report-all
 report-all: $(STAMP) ## make report, report-stress, report-noise-aware: every committed report, REPORT_JOBS checks at a time
-	@$(PARALLEL) $(REPORT_CHECKS) check-stress check-impacts check-noise-aware check-paired
+	@$(MAKE) $(PARALLEL) $(REPORT_CHECKS) check-stress check-impacts check-noise-aware check-paired
 
 .PHONY: check-paper check-paper-original check-human-unaware check-ablation
 check-paper:
@@ -163,7 +163,7 @@ stress: $(STAMP) ## Stress test: a lunging human, planners none/CA/CASI (600 tri
 
 .PHONY: report-stress
 report-stress: $(STAMP) ## Check results/stress/report and impacts against their rebuild (UPDATE=1 replaces them)
-	@$(PARALLEL) check-stress check-impacts
+	@$(MAKE) $(PARALLEL) check-stress check-impacts
 
 .PHONY: check-stress check-impacts
 check-stress:
@@ -179,7 +179,7 @@ noise-aware: $(STAMP) ## Noise-aware ellipsoids: the *_pn planners on env1, H-In
 
 .PHONY: report-noise-aware
 report-noise-aware: $(STAMP) ## Check results/noise_aware/report and its pairing with results/paper against their rebuild (UPDATE=1 replaces them)
-	@$(PARALLEL) check-noise-aware check-paired
+	@$(MAKE) $(PARALLEL) check-noise-aware check-paired
 
 .PHONY: check-noise-aware check-paired
 check-noise-aware:
