@@ -103,19 +103,36 @@ ablation: $(STAMP) ## Every fidelity switch flipped alone on env1+env2 (7560 tri
 # checks is left untouched either way.
 CHECK = $(PY) -m analysis.check_report $(if $(UPDATE),--update)
 
+# The checks are independent processes (each report its own temporary folder), so a report
+# target runs them side by side, REPORT_JOBS at a time (default: the cores). Their lines are
+# passed on as they are written (no --output-sync, which holds a job's lines until it ends), and
+# each names its report: check_report says which report it starts, and ends with how long it
+# took. Each check of `make report` is a target of its own (check-*).
+REPORT_JOBS ?= $(JOBS)
+PARALLEL = --no-print-directory -j$(REPORT_JOBS)
+REPORT_CHECKS := check-paper $(if $(wildcard $(RESULTS)/paper_original/records),check-paper-original) \
+  $(if $(wildcard $(RESULTS)/human_unaware/records),check-human-unaware) \
+  $(if $(wildcard $(RESULTS)/ablation/summaries),check-ablation) report-omega-curve
+BEYOND_CHECKS := $(if $(wildcard $(RESULTS)/stress_pn/records),report-stress-pn) \
+  $(if $(wildcard $(RESULTS)/stress_fast/records),report-stress-fast)
+
 .PHONY: report
 report: $(STAMP) ## Check every committed report against its rebuild from the committed records (writes nothing; UPDATE=1 replaces one that differs)
+	@$(MAKE) $(PARALLEL) $(REPORT_CHECKS)
+
+.PHONY: report-all
+report-all: $(STAMP) ## make report and report-beyond: every committed report, REPORT_JOBS checks at a time
+	@$(MAKE) $(PARALLEL) $(REPORT_CHECKS) check-stress check-impacts check-noise-aware check-paired $(BEYOND_CHECKS)
+
+.PHONY: check-paper check-paper-original check-human-unaware check-ablation
+check-paper:
 	$(CHECK) $(RESULTS)/paper/records $(RESULTS)/paper/report
-	@if [ -d $(RESULTS)/paper_original/records ]; then \
-	  $(CHECK) $(RESULTS)/paper_original/records $(RESULTS)/paper_original/report; \
-	fi
-	@if [ -d $(RESULTS)/human_unaware/records ]; then \
-	  $(CHECK) $(RESULTS)/human_unaware/records $(RESULTS)/human_unaware/report; \
-	fi
-	@if [ -d $(RESULTS)/ablation/summaries ]; then \
-	  $(ABLATION_CHECK); \
-	fi
-	@$(MAKE) --no-print-directory report-omega-curve
+check-paper-original:
+	$(CHECK) $(RESULTS)/paper_original/records $(RESULTS)/paper_original/report
+check-human-unaware:
+	$(CHECK) $(RESULTS)/human_unaware/records $(RESULTS)/human_unaware/report
+check-ablation:
+	$(ABLATION_CHECK)
 
 .PHONY: human-unaware
 human-unaware: $(STAMP) ## The earlier human (fidelity.human_plan=unaware) on env1+env2 (540 trials), the "before" of the human's fix (results/human_unaware/)
@@ -135,7 +152,7 @@ ABLATION_CHECK = $(CHECK) $(RESULTS)/ablation/report --writer "analysis.ablation
 
 .PHONY: report-ablation
 report-ablation: $(STAMP) ## Check results/ablation/report against its rebuild from results/ablation/ alone (UPDATE=1 replaces it)
-	$(ABLATION_CHECK)
+	@$(MAKE) --no-print-directory check-ablation
 
 # Beyond the paper (docs/extensions.md): the stress tests of the safe-impact constraint and the
 # noise-aware ellipsoids, each a sweep whose compact records and report are committed. A run
@@ -158,7 +175,12 @@ stress: $(STAMP) ## Stress test: a lunging human, planners none/CA/CASI (600 tri
 
 .PHONY: report-stress
 report-stress: $(STAMP) ## Check results/stress/report and impacts against their rebuild (UPDATE=1 replaces them)
+	@$(MAKE) $(PARALLEL) check-stress check-impacts
+
+.PHONY: check-stress check-impacts
+check-stress:
 	$(CHECK) $(RESULTS)/stress/records $(RESULTS)/stress/report
+check-impacts:
 	$(CHECK) $(RESULTS)/stress/impacts --writer "analysis.impacts $(RESULTS)/stress/records"
 
 .PHONY: noise-aware
@@ -172,7 +194,12 @@ noise-aware: $(STAMP) ## Noise-aware ellipsoids: the *_pn planners on env1+env2,
 
 .PHONY: report-noise-aware
 report-noise-aware: $(STAMP) ## Check results/noise_aware/report and its pairing with results/paper against their rebuild (UPDATE=1 replaces them)
+	@$(MAKE) $(PARALLEL) check-noise-aware check-paired
+
+.PHONY: check-noise-aware check-paired
+check-noise-aware:
 	$(CHECK) $(RESULTS)/noise_aware/records $(RESULTS)/noise_aware/report
+check-paired:
 	$(CHECK) $(RESULTS)/noise_aware/paired \
 	  --writer "analysis.variants $(NOISE_AWARE_BASELINE) $(RESULTS)/noise_aware/records $(NOISE_AWARE_PAIRS)"
 

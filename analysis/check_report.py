@@ -50,12 +50,13 @@ import shutil
 import subprocess
 import sys
 import tempfile
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TextIO
 
-from analysis.__main__ import main as analysis_main
-from analysis.report import MACHINE_FILE, RUN_FILE
+from analysis.run_files import MACHINE_FILE, RUN_FILE
 
 TEXT_SUFFIXES = frozenset({".csv", ".md", ".tex", ".txt", ".json"})
 FIGURE_SUFFIXES = frozenset({".png", ".pdf"})
@@ -69,6 +70,8 @@ ABS_TOL = 1e-12
 """Absolute tolerance: a quantity that is 0 on one CPU may be 1e-17 on another."""
 NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
 """A decimal number as the writers print it."""
+PROGRESS = "analysis: "
+"""How the analysis' progress lines begin (``analysis/__main__.py``)."""
 OUT = "{out}"
 """Stands for the temporary output directory in a ``--writer`` command."""
 
@@ -381,8 +384,30 @@ def _rebuild(
     )
 
 
+class _Messages(io.StringIO):
+    """The rebuild's output, kept for an error message; its progress lines (``analysis: ...``,
+    :data:`PROGRESS`) also passed on to ``stream``, each after the report's name (the checks of
+    ``make report`` run side by side)."""
+
+    def __init__(self, report: Path, stream: TextIO | None) -> None:
+        super().__init__()
+        self.report, self.stream, self.pending = report, stream, ""
+
+    def write(self, text: str) -> int:
+        self.pending += text
+        *lines, self.pending = self.pending.split("\n")
+        for line in lines:
+            if self.stream is not None and line.startswith(PROGRESS):
+                print(f"{self.report}: {line}", file=self.stream, flush=True)
+        return super().write(text)
+
+
 def check_report(
-    records: Path, report: Path, max_lines: int = MAX_LINES, update: bool = False
+    records: Path,
+    report: Path,
+    max_lines: int = MAX_LINES,
+    update: bool = False,
+    progress: TextIO | None = None,
 ) -> ReportCheck:
     """Rebuild the report of ``records`` in a temporary directory and compare it with ``report``.
 
@@ -396,6 +421,9 @@ def check_report(
         Differing lines kept per file.
     update
         Replace a differing report by its rebuild (:func:`update_report`).
+    progress
+        Where the rebuild's progress lines go (none if None; its other output is kept for an
+        error message only).
 
     Returns
     -------
@@ -414,8 +442,11 @@ def check_report(
         raise FileNotFoundError(f"{records} is not a directory")
     arguments = recorded_arguments(report) if report.is_dir() else ()
 
+    # Here, not at the top: a check of --writer commands needs none of the analysis' imports.
+    from analysis.__main__ import main as analysis_main
+
     def build(out: Path) -> int:
-        messages = io.StringIO()
+        messages = _Messages(report, progress)
         with contextlib.redirect_stdout(messages), contextlib.redirect_stderr(messages):
             status = analysis_main([str(records), "--out", str(out), *arguments])
         if status == 2:
@@ -522,17 +553,20 @@ def main(argv: Sequence[str] | None = None) -> int:
         parser.error(
             "expected REPORT_DIR with --writer" if args.writer else "expected RECORDS REPORT_DIR"
         )
+    started = time.perf_counter()
+    print(f"check_report: checking {args.paths[-1]} ...", flush=True)
     try:
         if args.writer:
             result = check_written(args.paths[0], args.writer, args.max_lines, args.update)
             source = " and ".join(f"'python -m {w}'" for w in args.writer)
         else:
             records, report = args.paths
-            result = check_report(records, report, args.max_lines, args.update)
+            result = check_report(records, report, args.max_lines, args.update, sys.stdout)
             source = str(result.records)
     except (FileNotFoundError, RuntimeError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_INPUT
+    took = f" ({time.perf_counter() - started:.0f} s)"
     tolerated = (
         f" ({len(result.tolerated)} of them equal within the relative tolerance {REL_TOL:g}: "
         f"{', '.join(result.tolerated)})"
@@ -543,7 +577,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(
             f"{result.report} is reproduced from {source}: {len(result.compared)} text "
             f"files identical{tolerated}, {len(result.figures)} figures regenerated (not "
-            "compared byte-wise); nothing written"
+            f"compared byte-wise); nothing written{took}"
         )
         return EXIT_OK
     for difference in result.differences:
@@ -551,12 +585,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     if result.updated:
         print(
             f"{result.report} updated from {source}: {len(result.differences)} file(s) differed; "
-            f"wrote or removed {', '.join(result.updated)}"
+            f"wrote or removed {', '.join(result.updated)}{took}"
         )
         return EXIT_OK
     print(
         f"error: {len(result.differences)} file(s) of {result.report} differ from the rebuild "
-        f"from {source}; nothing was written (--update, or make report UPDATE=1, replaces them)",
+        f"from {source}; nothing was written (--update, or make report UPDATE=1, replaces them)"
+        f"{took}",
         file=sys.stderr,
     )
     return EXIT_DIFFERENT

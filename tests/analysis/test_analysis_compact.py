@@ -10,11 +10,13 @@ from __future__ import annotations
 import gzip
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -22,7 +24,7 @@ from analysis import audit, compact
 from analysis.__main__ import main as analysis_main
 from analysis.check_report import REL_TOL, check_report, compare_text, writer_command
 from analysis.check_report import main as check_main
-from analysis.collect import InputError, gather, trials_frame
+from analysis.collect import InputError, gather, gather_cell, trials_frame
 from analysis.records import CONTACT_MARGIN, RecordError
 from tests.analysis import synthetic
 
@@ -202,9 +204,15 @@ def test_check_report_passes_then_names_the_changed_cell(
     lines[1] = ",".join(cells)
     table.write_text("\n".join(lines) + "\n")
     assert check_main([str(compacted), str(report)]) == 1
-    err = capsys.readouterr().err
+    out, err = capsys.readouterr()
     assert "table2.csv: 1 differing line(s)" in err
     assert "line 2:" in err
+    # what is checked, said when it starts; how long it took, said when it ends (make report
+    # runs its checks side by side: each line names its report)
+    assert out.startswith(f"check_report: checking {report} ...\n")
+    assert f"{report}: analysis: reading the records of {compacted} (0 s)\n" in out
+    assert "wrote" not in out  # the rebuild's other lines are not passed on
+    assert re.search(r"nothing was written .*\(\d+ s\)$", err.strip())
 
 
 def test_check_report_names_missing_and_extra_files(
@@ -257,6 +265,41 @@ def test_check_writes_nothing_and_update_replaces_only_what_differs(
     assert trials.stat().st_mtime_ns == trials_mtime
     again = check_report(compacted, report, update=True)
     assert again.ok and again.updated == ()
+
+
+def test_one_cell_of_a_compact_sweep_is_read_alone_and_as_gather_reads_it(
+    compacted: Path, sweep_template: synthetic.Sweep, tmp_path: Path
+) -> None:
+    whole = gather(compacted)
+    env, human, planner = next(iter(whole.expected_per_cell()))
+    cell = gather_cell(compacted, env, human, planner)
+    wanted = {
+        k: r
+        for k, r in whole.records.items()
+        if (k.env, k.human, k.planner) == (env, human, planner)
+    }
+    assert wanted and cell.records.keys() == wanted.keys()
+    for key, record in cell.records.items():
+        assert record.path == wanted[key].path and record.config_hash == wanted[key].config_hash
+        for mine, theirs in zip(record.steps, wanted[key].steps, strict=True):
+            np.testing.assert_array_equal(mine.robot_position, theirs.robot_position)
+    # only the cell's file is decoded: another cell's file, broken, does not stop it
+    other = next(
+        p
+        for p in compacted.glob("*/*/*.jsonl.gz")
+        if p != compacted / env / human / f"{planner}.jsonl.gz"
+    )
+    broken = tmp_path / "sweep"
+    shutil.copytree(compacted, broken)
+    (broken / other.relative_to(compacted)).write_bytes(b"not gzip")
+    assert gather_cell(broken, env, human, planner).records.keys() == wanted.keys()
+    with pytest.raises(InputError):
+        gather(broken)
+    # a raw sweep is read whole
+    assert (
+        gather_cell(sweep_template.root, env, human, planner).records.keys()
+        == gather(sweep_template.root).records.keys()
+    )
 
 
 def test_a_writer_command_is_checked_like_a_report(tmp_path: Path) -> None:
