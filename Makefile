@@ -83,7 +83,7 @@ reproduce-original: $(STAMP) ## The whole grid under the original's behaviour (f
 	$(MAKE) --no-print-directory report UPDATE=1
 
 # The ablation's runs whose compact records are committed (the others: per-trial summaries only).
-ABLATION_RECORDS := solid_obstacles human_qp_box
+ABLATION_RECORDS := solid_obstacles
 
 .PHONY: ablation
 ablation: $(STAMP) ## Every fidelity switch flipped alone on env1+env2 (7560 trials), summaries and report (results/ablation/)
