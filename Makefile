@@ -205,16 +205,63 @@ report-stress-fast: $(STAMP) ## Check results/stress_fast/report and impacts aga
 	$(CHECK) $(RESULTS)/stress_fast/records $(RESULTS)/stress_fast/report
 	$(CHECK) $(RESULTS)/stress_fast/impacts --writer "analysis.impacts $(RESULTS)/stress_fast/records"
 
+# Beyond the paper (docs/extensions.md, S13.5): ISO/TS 15066's baselines SSM and PFL, each trial
+# paired with the trials of every reference planner of the same seeds (analysis.baselines: one
+# reference may pair with several baselines and the reverse), from a baseline table extracted
+# from the committed run as for the variants. At equal safety: CA and SSM (neither admits a
+# contact), CASI (0.3) and PFL (both admit impacts up to Omega_max = 0.3).
+BASELINES_PAIRS := --pair ca=ssm --pair casi_06=ssm --pair casi_03=ssm \
+  --pair ca=pfl --pair casi_06=pfl --pair casi_03=pfl --equal-safety ca=ssm --equal-safety casi_03=pfl
+BASELINES_STRESS_PAIRS := --pair none=ssm --pair none=pfl $(BASELINES_PAIRS)
+BASELINES_ENVS := env1,env2,env3,env4,env5
+# $(call baselines_table,RUN,REFERENCE_RUN): the reference run's per-trial table beside RUN.
+baselines_table = $(RESULTS)/$(1)/$(2)_baseline_trials.csv
+# $(call baselines_run,RUN,REFERENCE_RUN[,MORE_FOLDERS]): compile, sweep, compact, extract the
+# reference, create the report folders, check (UPDATE=1).
+define baselines_run
+	$(PY) -m pipeline.tools.nlp_cache build --jobs $(JOBS) --experiment $(1)
+	$(PY) -m pipeline.run -m experiment=$(1) results_dir=$(RESULTS)/$(1) hydra.launcher.n_jobs=$(JOBS)
+	$(PY) -m analysis.compact $(RESULTS)/$(1) $(RESULTS)/$(1)/records --force --margin $(CONTACT_MARGIN)
+	$(PY) -m analysis.ablation baseline $(RESULTS)/$(2)/records $(call baselines_table,$(1),$(2)) --envs $(BASELINES_ENVS)
+	mkdir -p $(RESULTS)/$(1)/report $(RESULTS)/$(1)/paired $(3)
+	$(MAKE) --no-print-directory report-baselines UPDATE=1
+endef
+# $(call baselines_check,RUN,REFERENCE_RUN,PAIRS): its report and its pairing, if RUN is present.
+define baselines_check
+	@if [ -d $(RESULTS)/$(1)/records ]; then \
+	  $(CHECK) $(RESULTS)/$(1)/records $(RESULTS)/$(1)/report && \
+	  $(CHECK) $(RESULTS)/$(1)/paired \
+	    --writer "analysis.baselines $(call baselines_table,$(1),$(2)) $(RESULTS)/$(1)/records $(3)"; \
+	else echo "report-baselines: no $(RESULTS)/$(1)/records, skipped"; fi
+endef
+
+.PHONY: baselines
+baselines: $(STAMP) ## ISO/TS 15066's SSM and PFL on the paper's grid (900 trials), records, report, pairing with CA/CASI of results/paper (results/baselines/)
+	$(call baselines_run,baselines,paper)
+
+.PHONY: baselines-stress
+baselines-stress: $(STAMP) ## SSM and PFL on the stress grid (300 trials), records, report, impacts, pairing with None/CA/CASI of results/stress (results/baselines_stress/)
+	$(call baselines_run,baselines_stress,stress,$(RESULTS)/baselines_stress/impacts)
+
+.PHONY: report-baselines
+report-baselines: $(STAMP) ## Check results/baselines{,_stress}/report, their pairings and the stress run's impacts against their rebuild (UPDATE=1 replaces them)
+	$(call baselines_check,baselines,paper,$(BASELINES_PAIRS))
+	$(call baselines_check,baselines_stress,stress,$(BASELINES_STRESS_PAIRS))
+	@if [ -d $(RESULTS)/baselines_stress/records ]; then \
+	  $(CHECK) $(RESULTS)/baselines_stress/impacts --writer "analysis.impacts $(RESULTS)/baselines_stress/records"; \
+	fi
+
 # Every committed run beyond the paper that is present (`make report` checks the paper's runs).
 BEYOND_RUNS := stress noise_aware stress_pn stress_fast
 
 .PHONY: report-beyond
-report-beyond: $(STAMP) ## Check every committed run beyond the paper that is present (report-stress, -noise-aware, -stress-pn, -stress-fast)
+report-beyond: $(STAMP) ## Check every committed run beyond the paper that is present (report-stress, -noise-aware, -stress-pn, -stress-fast, -baselines)
 	@for run in $(BEYOND_RUNS); do \
 	  if [ -d $(RESULTS)/$$run/records ]; then \
 	    $(MAKE) --no-print-directory report-$$(echo $$run | tr _ -) || exit 1; \
 	  else echo "report-beyond: no $(RESULTS)/$$run/records, skipped"; fi; \
 	done
+	@$(MAKE) --no-print-directory report-baselines
 
 # Beyond the paper (docs/extensions.md, S13.4): CASI over Omega_max. The sweep runs only the
 # points the paper's (or the stress test's) run lacks; the analysis checks that the reused trials

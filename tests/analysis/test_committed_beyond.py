@@ -17,6 +17,7 @@ import pandas as pd
 import pytest
 
 from analysis.ablation import main as ablation_main
+from analysis.baselines import main as baselines_main
 from analysis.check_report import check_report, check_written, compare_text
 from analysis.impacts import main as impacts_main
 from analysis.variants import main as variants_main
@@ -35,6 +36,17 @@ PAIRED_RUNS = {
         "env1,env2,env3,env4,env5",
     ),
 }
+#: The pairs of `make report-baselines` (Makefile BASELINES_PAIRS, BASELINES_STRESS_PAIRS).
+BASELINES_PAIRS = (
+    "--pair ca=ssm --pair casi_06=ssm --pair casi_03=ssm --pair ca=pfl --pair casi_06=pfl "
+    "--pair casi_03=pfl --equal-safety ca=ssm --equal-safety casi_03=pfl"
+)
+#: ISO/TS 15066's baselines (Makefile `baselines`, `baselines-stress`): each run with the
+#: reference run its baseline table is extracted from (all five environments) and its pairs.
+BASELINE_RUNS = {
+    "baselines": ("paper", BASELINES_PAIRS),
+    "baselines_stress": ("stress", f"--pair none=ssm --pair none=pfl {BASELINES_PAIRS}"),
+}
 #: S5: Omega = (2/3) ||vR - vH||; a robot at this speed hits a still human at Omega = 0.6.
 UNSAFE_AT_06_SPEED = 0.9
 
@@ -46,7 +58,9 @@ def _committed(run: str) -> Path:
     return records
 
 
-@pytest.mark.parametrize("run", ["stress", "noise_aware", "stress_pn", "stress_fast"])
+@pytest.mark.parametrize(
+    "run", ["stress", "noise_aware", "stress_pn", "stress_fast", "baselines", "baselines_stress"]
+)
 def test_committed_report_is_reproduced(run: str) -> None:
     records = _committed(run)
     result = check_report(records, RESULTS / run / "report")
@@ -88,6 +102,52 @@ def test_the_stress_pn_baseline_is_the_stress_run(tmp_path: Path) -> None:
     assert difference is None, difference.describe()
 
 
+def test_the_baselines_pairs_are_the_makefiles() -> None:
+    """The pairs checked here are the ones `make report-baselines` checks."""
+    makefile = (REPO / "Makefile").read_text().replace("\\\n", " ")
+    (line,) = [x for x in makefile.splitlines() if x.startswith("BASELINES_PAIRS :=")]
+    assert line.split(":=", 1)[1].split() == BASELINES_PAIRS.split()
+    (line,) = [x for x in makefile.splitlines() if x.startswith("BASELINES_STRESS_PAIRS :=")]
+    expected = BASELINE_RUNS["baselines_stress"][1].replace(BASELINES_PAIRS, "$(BASELINES_PAIRS)")
+    assert line.split(":=", 1)[1].split() == expected.split()
+
+
+@pytest.mark.parametrize("run", sorted(BASELINE_RUNS))
+def test_committed_pairing_of_the_baselines_is_reproduced(run: str, tmp_path: Path) -> None:
+    """`make report-baselines`: SSM and PFL against every reference planner, rebuilt from the
+    run's folder alone (its records and its committed baseline table)."""
+    _committed(run)
+    source, pairs = BASELINE_RUNS[run]
+    baseline = f"results/{run}/{source}_baseline_trials.csv"
+    out = tmp_path / "paired"
+    here = Path.cwd()
+    os.chdir(REPO)  # the sources are named relative to the repository in BASELINES.md
+    try:
+        arguments = [baseline, f"results/{run}/records", *pairs.split()]
+        assert baselines_main([*arguments, "--out", str(out)]) == 0
+    finally:
+        os.chdir(here)
+    for name in ("BASELINES.md", "baselines.csv"):
+        committed = RESULTS / run / "paired" / name
+        difference = compare_text(name, committed.read_text(), (out / name).read_text())
+        assert difference is None, difference.describe()
+
+
+@pytest.mark.parametrize("run", sorted(BASELINE_RUNS))
+def test_the_baselines_reference_table_is_the_committed_run(run: str, tmp_path: Path) -> None:
+    """The baselines' reference table is what `make baselines` extracts from the committed
+    reference run (`analysis.ablation baseline`, all five environments), not a hand-made one."""
+    _committed(run)
+    source = BASELINE_RUNS[run][0]
+    rebuilt = tmp_path / "baseline.csv"
+    records = str(RESULTS / source / "records")
+    envs = "env1,env2,env3,env4,env5"
+    assert ablation_main(["baseline", records, str(rebuilt), "--envs", envs]) == 0
+    committed = RESULTS / run / f"{source}_baseline_trials.csv"
+    difference = compare_text("baseline", committed.read_text(), rebuilt.read_text())
+    assert difference is None, difference.describe()
+
+
 def test_the_stress_test_does_test_safe_impact() -> None:
     """What experiment=stress was built for (docs/method.md S13.3): the unconstrained baseline
     has collisions above Omega_max = 0.3, recounted by the audit from the sub-steps."""
@@ -109,7 +169,7 @@ def test_the_fast_robot_makes_impacts_unsafe_by_its_own_speed() -> None:
     assert (fast["omega"] > 0.6).any()
 
 
-@pytest.mark.parametrize("run", ["stress", "stress_pn", "stress_fast"])
+@pytest.mark.parametrize("run", ["stress", "stress_pn", "stress_fast", "baselines_stress"])
 def test_committed_impacts_of_the_stress_runs_are_reproduced(run: str, tmp_path: Path) -> None:
     _committed(run)
     here = Path.cwd()

@@ -205,6 +205,8 @@ def test_make_help_counts_the_trials_of_each_experiment_it_names() -> None:
         "stress-fast",
         "omega-curve",
         "omega-curve-stress",
+        "baselines",
+        "baselines-stress",
     )
     for target, experiment in ((t, t.replace("-", "_")) for t in targets):
         line = next(x for x in help_text.splitlines() if x.startswith(f"{target}:"))

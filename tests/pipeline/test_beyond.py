@@ -233,3 +233,26 @@ def test_an_experiment_without_a_planner_sweep_is_refused(
     assert nlp_cache.main(["build", "--experiment", "stress"]) == 2
     error = capsys.readouterr().err
     assert "conf/experiment/stress.yaml: hydra.sweeper.params.planner = None" in error
+
+
+@pytest.mark.parametrize(
+    ("experiment", "reference"), [("baselines", "paper"), ("baselines_stress", "stress")]
+)
+def test_the_baselines_run_the_reference_grid_with_ssm_and_pfl(
+    experiment: str, reference: str
+) -> None:
+    """ISO/TS 15066's baselines (S13.5) sweep the reference run's grid with the same axes but the
+    planner's, so that every trial pairs with the reference run's trial of the same seed (S1.5),
+    and nothing else of the config differs (analysis.baselines pairs them)."""
+    from pipeline.settings.compose import compose_config
+
+    mine = compose_config([f"experiment={experiment}"], with_hydra=True)
+    theirs = compose_config([f"experiment={reference}"], with_hydra=True)
+    params, reference_params = (dict(c["hydra"]["sweeper"]["params"]) for c in (mine, theirs))
+    assert params.pop("planner") == "ssm,pfl"
+    reference_params.pop("planner")
+    assert params == reference_params
+    for config in (mine, theirs):
+        config.pop("hydra")
+        config.pop("experiment_name")
+    assert mine == theirs
