@@ -109,9 +109,12 @@ def _of(frame: pd.DataFrame, human: str) -> pd.DataFrame:
 def _rows(
     reference: pd.DataFrame, baseline: pd.DataFrame, pair: tuple[str, str], equal: bool
 ) -> list[dict[str, object]]:
-    """One row per behaviour and one pooled over them (``human = all``), envs pooled."""
+    """One row per behaviour and, with several, one pooled over them (``human = all``); the
+    environments pooled in each."""
     keys = list(KEY_COLUMNS)
-    merged = reference[[*keys, "n_itr"]].merge(baseline[[*keys, "n_itr"]], on=keys)
+    merged = reference[[*keys, "n_itr"]].merge(
+        baseline[[*keys, "n_itr"]], on=keys, suffixes=("_reference", "_baseline")
+    )
     judged = (judged_at(reference, pair[0]), judged_at(baseline, pair[1]))
     if equal and judged[0] != judged[1]:
         raise InputError(
@@ -123,7 +126,7 @@ def _rows(
     # A grid of one behaviour (the stress test's) has no pooled row: it would repeat the row.
     for human in [*humans, POOLED] if len(humans) > 1 else humans:
         group = _of(merged, human)
-        a, b = group["n_itr_x"].to_numpy(), group["n_itr_y"].to_numpy()
+        a, b = group["n_itr_reference"].to_numpy(), group["n_itr_baseline"].to_numpy()
         test = signed_rank_test(b, a)
         rows.append(
             {
