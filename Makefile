@@ -114,7 +114,8 @@ REPORT_CHECKS := check-paper $(if $(wildcard $(RESULTS)/paper_original/records),
   $(if $(wildcard $(RESULTS)/human_unaware/records),check-human-unaware) \
   $(if $(wildcard $(RESULTS)/ablation/summaries),check-ablation) check-omega-curve
 BEYOND_CHECKS := $(if $(wildcard $(RESULTS)/stress_pn/records),report-stress-pn) \
-  $(if $(wildcard $(RESULTS)/stress_fast/records),report-stress-fast)
+  $(if $(wildcard $(RESULTS)/stress_fast/records),report-stress-fast) \
+  $(if $(wildcard $(RESULTS)/baselines/records $(RESULTS)/baselines_stress/records),report-baselines)
 
 .PHONY: report
 report: $(STAMP) ## Check every committed report against its rebuild from the committed records (writes nothing; UPDATE=1 replaces one that differs)
