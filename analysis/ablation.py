@@ -50,6 +50,7 @@ import pandas as pd
 from analysis.claims import evaluate_claims
 from analysis.collect import InputError, gather, gather_cell, trials_frame, write_csv
 from analysis.compare import POOLED, compare_runs, load_run, shared_metrics
+from analysis.human_motion import obstacle_area
 from analysis.stats import pooled_tests
 from analysis.tables import human_label, order_planners, planner_label
 
@@ -359,19 +360,11 @@ def write_report(
 
 
 def _obstacle(config: dict) -> tuple[float, float, float, float] | None:
-    """The obstacle's area (x0, x1, y0, y1) from a record's config (cell edges, S1.2)."""
+    """The obstacle's area (x0, x1, y0, y1) from a record's config, or None without one."""
     try:
-        grid = config["world"]["grid"]
-        ix, iy = config["env"]["obstacle"]["ix"], config["env"]["obstacle"]["iy"]
+        return obstacle_area(config)
     except (KeyError, TypeError):
         return None
-    first, last, n = grid["first_centre"], grid["last_centre"], grid["n_cells"]
-    half = (last - first) / (n - 1) / 2
-
-    def edge(i: int) -> float:
-        return first + i * 2 * half
-
-    return edge(ix[0]) - half, edge(ix[1]) + half, edge(iy[0]) - half, edge(iy[1]) + half
 
 
 def run_label(name: str, config: Mapping[str, Any]) -> str:

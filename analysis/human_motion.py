@@ -66,6 +66,33 @@ COLUMNS = (
 )
 
 
+def _grid(config: Mapping[str, Any]) -> tuple[float, float, float]:
+    """(first centre, last centre, spacing) of the cell grid in ``config.world.grid`` (S1.1)."""
+    grid = config["world"]["grid"]
+    first, last, n = float(grid["first_centre"]), float(grid["last_centre"]), grid["n_cells"]
+    return first, last, (last - first) / (int(n) - 1)
+
+
+def obstacle_area(config: Mapping[str, Any]) -> tuple[float, float, float, float]:
+    """The obstacle's area (x0, x1, y0, y1) in m from a record's resolved config: the outer
+    edges of its cells ``env.obstacle.{ix, iy}`` on the grid of ``world.grid`` (S1.1, S1.2).
+
+    Raises
+    ------
+    KeyError, TypeError
+        If the config lacks the grid or the obstacle.
+    """
+    first, _, spacing = _grid(config)
+    half = spacing / 2.0
+    ix, iy = config["env"]["obstacle"]["ix"], config["env"]["obstacle"]["iy"]
+    return (
+        first + ix[0] * spacing - half,
+        first + ix[1] * spacing + half,
+        first + iy[0] * spacing - half,
+        first + iy[1] * spacing + half,
+    )
+
+
 @dataclass(frozen=True)
 class Geometry:
     """The static world of a record (S1.1, S1.2), from its config: walls, obstacle, radius."""
@@ -80,23 +107,14 @@ class Geometry:
     @classmethod
     def of(cls, config: Mapping[str, Any]) -> Geometry:
         """Read it from a record's resolved config (``env``, ``world``)."""
-        world, env = config["world"], config["env"]
-        grid = world["grid"]
-        first, last, n = float(grid["first_centre"]), float(grid["last_centre"]), grid["n_cells"]
-        spacing = (last - first) / (int(n) - 1)
+        world = config["world"]
+        first, last, spacing = _grid(config)
         half = spacing / 2.0
-        ix, iy = env["obstacle"]["ix"], env["obstacle"]["iy"]
-        obstacle = (
-            first + ix[0] * spacing - half,
-            first + ix[1] * spacing + half,
-            first + iy[0] * spacing - half,
-            first + iy[1] * spacing + half,
-        )
         duration = float(world["substep"]) * int(world["substeps_per_step"])
         return cls(
             low=first - half,
             high=last + half,
-            obstacle=obstacle,
+            obstacle=obstacle_area(config),
             radius=float(world["human_radius"]),
             sigma=float(world["noise_sigma"]) * math.sqrt(duration),
         )
