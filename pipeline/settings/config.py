@@ -588,6 +588,7 @@ def _check_blocks(blocks: _Blocks, src: Mapping[str, str]) -> None:
             f"{planner.omega_max}",
         )
     _check_speed_cap(blocks, src)
+    _check_ssm_execution(blocks, src)
     if not math.isclose(blocks.world.step_duration, blocks.robot.dt):
         raise SettingsError(
             src["robot"],
@@ -627,6 +628,20 @@ def _check_speed_cap(blocks: _Blocks, src: Mapping[str, str]) -> None:
             f"leaves PFL no robot speed: the cap rho - v_h = {rho:.4g} - "
             f"{planner.pfl.human_speed:.4g} = {cap:.4g} m/s must be > 0 (rho from "
             f"omega_max = {planner.omega_max}, S5)",
+        )
+
+
+def _check_ssm_execution(blocks: _Blocks, src: Mapping[str, str]) -> None:
+    """SSM's monitor predicts the step's motion at ``vR + u`` (S13.5), the ``planned`` robot
+    execution; under the original's (``pR + vR + u/2``, clipped) its distance would be wrong."""
+    execution = blocks.fidelity.robot_execution
+    if blocks.planner.ssm is not None and execution != "planned":
+        raise SettingsError(
+            src["fidelity"],
+            "fidelity.robot_execution",
+            execution,
+            "planner=ssm needs robot_execution: planned: its protective distance assumes the "
+            "robot moves at vR + u for the step (S13.5)",
         )
 
 

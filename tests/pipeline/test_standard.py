@@ -77,6 +77,16 @@ def test_a_speed_cap_of_zero_or_less_is_a_config_error() -> None:
     assert "0.45" in message and "\n" not in message
 
 
+def test_ssm_under_the_originals_robot_execution_is_a_config_error() -> None:
+    """The monitor's S_p assumes the planned execution (vR + u); the original's is another."""
+    with pytest.raises(ConfigError) as info:
+        build_settings(compose_plain(["planner=ssm", "fidelity.robot_execution=original"]))
+    message = str(info.value)
+    assert "fidelity.robot_execution" in message and "original" in message
+    assert "\n" not in message
+    _settings("planner=ssm", "fidelity.robot_execution=planned")  # the default builds
+
+
 def test_the_blocks_belong_to_their_planners() -> None:
     with pytest.raises(ConfigError, match="planner"):
         build_settings(compose_plain(["planner=ca", "+planner.pfl.human_speed=0.1"]))
