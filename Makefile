@@ -113,7 +113,7 @@ PARALLEL = --no-print-directory -j$(REPORT_JOBS)
 REPORT_CHECKS := check-paper $(if $(wildcard $(RESULTS)/paper_original/records),check-paper-original) \
   $(if $(wildcard $(RESULTS)/human_unaware/records),check-human-unaware) \
   $(if $(wildcard $(RESULTS)/ablation/summaries),check-ablation) check-omega-curve
-BEYOND_CHECKS := $(if $(wildcard $(RESULTS)/stress_pn/records),report-stress-pn) \
+BEYOND_CHECKS := $(if $(wildcard $(RESULTS)/stress_pn/summaries),report-stress-pn) \
   $(if $(wildcard $(RESULTS)/stress_fast/records),report-stress-fast) \
   $(if $(wildcard $(RESULTS)/baselines/records $(RESULTS)/baselines_stress/records),report-baselines)
 
@@ -204,21 +204,28 @@ check-paired:
 	$(CHECK) $(RESULTS)/noise_aware/paired \
 	  --writer "analysis.variants $(NOISE_AWARE_BASELINE) $(RESULTS)/noise_aware/records $(NOISE_AWARE_PAIRS)"
 
+# stress_pn is committed as per-trial summaries (analysis.summaries: trials.csv, impacts.csv and
+# the label tables), not records: its lunge trials run to the step limit in contact and weigh
+# 80 kB a trial compacted (37 MB), its summaries 3 kB. Its pairing and IMPACTS.md are rebuilt
+# from the summaries alone; `python -m analysis results/stress_pn/records` after a run gives the
+# full report locally.
+STRESS_PN_SUMMARIES := $(RESULTS)/stress_pn/summaries
+
 .PHONY: stress-pn
-stress-pn: $(STAMP) ## Stress test with the noise-aware planners (450 trials), records, report, pairing with results/stress (results/stress_pn/)
+stress-pn: $(STAMP) ## Stress test with the noise-aware planners (450 trials), summaries, impacts, pairing with results/stress (results/stress_pn/)
 	$(PY) -m pipeline.tools.nlp_cache build --jobs $(JOBS) --experiment stress_pn
 	$(PY) -m pipeline.run -m experiment=stress_pn results_dir=$(RESULTS)/stress_pn hydra.launcher.n_jobs=$(JOBS)
 	$(PY) -m analysis.compact $(RESULTS)/stress_pn $(RESULTS)/stress_pn/records --force --margin $(CONTACT_MARGIN)
 	$(PY) -m analysis.ablation baseline $(RESULTS)/stress/records $(STRESS_PN_BASELINE) --envs env1,env2,env3,env4,env5
-	mkdir -p $(RESULTS)/stress_pn/report $(RESULTS)/stress_pn/impacts $(RESULTS)/stress_pn/paired
+	$(PY) -m analysis.summaries $(RESULTS)/stress_pn/records $(STRESS_PN_SUMMARIES)
+	mkdir -p $(RESULTS)/stress_pn/impacts $(RESULTS)/stress_pn/paired
 	$(MAKE) --no-print-directory report-stress-pn UPDATE=1
 
 .PHONY: report-stress-pn
-report-stress-pn: $(STAMP) ## Check results/stress_pn/report, impacts and its pairing with results/stress against their rebuild (UPDATE=1 replaces them)
-	$(CHECK) $(RESULTS)/stress_pn/records $(RESULTS)/stress_pn/report
-	$(CHECK) $(RESULTS)/stress_pn/impacts --writer "analysis.impacts $(RESULTS)/stress_pn/records"
+report-stress-pn: $(STAMP) ## Check results/stress_pn/impacts and its pairing with results/stress against their rebuild from its summaries (UPDATE=1 replaces them)
+	$(CHECK) $(RESULTS)/stress_pn/impacts --writer "analysis.impacts $(STRESS_PN_SUMMARIES)/impacts.csv"
 	$(CHECK) $(RESULTS)/stress_pn/paired \
-	  --writer "analysis.variants $(STRESS_PN_BASELINE) $(RESULTS)/stress_pn/records $(NOISE_AWARE_PAIRS)"
+	  --writer "analysis.variants $(STRESS_PN_BASELINE) $(STRESS_PN_SUMMARIES)/trials.csv $(NOISE_AWARE_PAIRS)"
 
 .PHONY: stress-fast
 stress-fast: $(STAMP) ## Stress test with a fast robot (control bound 0.35, goal 3.5 m away), planners none/CA/CASI (600 trials), records and report (results/stress_fast/)
@@ -285,7 +292,7 @@ BEYOND_RUNS := stress noise_aware stress_pn stress_fast
 .PHONY: report-beyond
 report-beyond: $(STAMP) ## Check every committed run beyond the paper that is present (report-stress, -noise-aware, -stress-pn, -stress-fast, -baselines)
 	@for run in $(BEYOND_RUNS); do \
-	  if [ -d $(RESULTS)/$$run/records ]; then \
+	  if [ -d $(RESULTS)/$$run/records ] || [ -d $(RESULTS)/$$run/summaries ]; then \
 	    $(MAKE) --no-print-directory report-$$(echo $$run | tr _ -) || exit 1; \
 	  else echo "report-beyond: no $(RESULTS)/$$run/records, skipped"; fi; \
 	done

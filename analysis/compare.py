@@ -36,6 +36,7 @@ from analysis.collect import (
     trials_frame,
     write_csv,
 )
+from analysis.labels import learn_beside
 from analysis.stats import signed_rank_test
 from analysis.tables import human_label, order_envs, order_humans, order_planners, planner_label
 
@@ -76,6 +77,10 @@ def load_run(path: Path) -> pd.DataFrame:
         missing = [c for c in (*KEY_COLUMNS, "status") if c not in frame.columns]
         if missing:
             raise InputError(f"{path}: not a trials table (no column {', '.join(missing)})")
+        try:
+            learn_beside(path)
+        except ValueError as exc:
+            raise InputError(str(exc)) from exc
     else:
         frame = trials_frame(gather(path, exclude=[path / "report"]))
     trials = ok_trials(frame)

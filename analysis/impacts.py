@@ -12,10 +12,13 @@ position ellipsoids, docs/records.md) give the same numbers as raw ones.
 Usage::
 
     python -m analysis.impacts DIR [--out OUT]
+    python -m analysis.impacts impacts.csv [--out OUT]
 
 Prints a Markdown table per planner and verdict (safe / unsafe at the planner's judged
-``Omega_max``); with ``--out``, writes it to ``OUT/IMPACTS.md`` and one row per collision to
-``OUT/impacts.csv``. Exit status 0; 2 on unusable input.
+``Omega_max``); with ``--out``, writes it to ``OUT/IMPACTS.md`` and, from records, one row per
+collision to ``OUT/impacts.csv``. Given an ``impacts.csv`` (the per-collision summary a run whose
+records are not committed keeps, docs/extensions.md), it rebuilds the table from those rows and
+writes only ``OUT/IMPACTS.md``. Exit status 0; 2 on unusable input.
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.audit import CollisionEvent, audit_records
-from analysis.collect import InputError, gather, write_csv
+from analysis.collect import Collection, InputError, gather, write_csv
 from analysis.records import LoadedRecord, NearContacts, load_contacts
 from analysis.tables import order_planners, planner_label
 
@@ -44,9 +47,13 @@ def inside(centre: np.ndarray, shape: np.ndarray, point: np.ndarray) -> bool:
     return bool(offset @ np.linalg.solve(np.asarray(shape, dtype=float), offset) <= 1 + TOLERANCE)
 
 
-def impact_rows(root: Path) -> pd.DataFrame:
-    """One row per collision of the sweep at ``root`` (see the module docstring)."""
-    collection = gather(root, exclude=[root / "report"])
+def impact_rows(root: Path, collection: Collection | None = None) -> pd.DataFrame:
+    """One row per collision of the sweep at ``root`` (see the module docstring).
+
+    ``collection``: the sweep's records, if the caller has gathered them already.
+    """
+    if collection is None:
+        collection = gather(root, exclude=[root / "report"])
     audit = audit_records(collection.ok_records, None, root)
     rows = []
     for record_audit in audit.audits:
@@ -97,6 +104,49 @@ def _impact_row(
     }
 
 
+#: The columns of ``impacts.csv``, in the order :func:`impact_rows` writes them.
+COLUMNS = (
+    "env",
+    "human",
+    "planner",
+    "trial",
+    "step",
+    "substep",
+    "omega",
+    "unsafe",
+    "human_speed",
+    "robot_speed",
+    "human_average_speed",
+    "instant_in_Ev1",
+    "average_in_Ev1",
+    "plan_status",
+)
+#: The columns that must hold True or False.
+BOOLEAN_COLUMNS = ("unsafe", "instant_in_Ev1", "average_in_Ev1")
+
+
+def read_impact_rows(path: Path) -> pd.DataFrame:
+    """The rows of an ``impacts.csv`` written by :func:`main` (``--out``).
+
+    Raises
+    ------
+    InputError
+        If a column is missing or a verdict column holds anything but True/False.
+    """
+    try:
+        rows = pd.read_csv(path)
+    except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
+        raise InputError(f"{path}: not a readable impacts.csv ({exc})") from exc
+    missing = [c for c in COLUMNS if c not in rows.columns]
+    if missing:
+        raise InputError(f"{path}: not an impacts table (no column {', '.join(missing)})")
+    for column in BOOLEAN_COLUMNS:
+        if rows[column].dtype != bool:
+            bad = rows.loc[~rows[column].isin([True, False]), column].iloc[0]
+            raise InputError(f"{path}: column {column!r} holds {bad!r}, not True/False")
+    return rows
+
+
 def impacts_markdown(rows: pd.DataFrame) -> str:
     """Per planner and verdict: counts, median speeds, shares inside ``E_v^1``."""
     lines = [
@@ -125,11 +175,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m analysis.impacts", description=__doc__.split("\n\n")[0]
     )
-    parser.add_argument("directory", type=Path, help="sweep directory (raw or compact)")
+    parser.add_argument(
+        "directory", type=Path, help="sweep directory (raw or compact), or an impacts.csv"
+    )
     parser.add_argument("--out", type=Path, default=None, help="writes IMPACTS.md, impacts.csv")
     args = parser.parse_args(argv)
+    from_rows = args.directory.is_file()
     try:
-        rows = impact_rows(args.directory)
+        if from_rows and args.directory.suffix != ".csv":
+            raise InputError(f"{args.directory}: expected a records directory or an impacts.csv")
+        rows = read_impact_rows(args.directory) if from_rows else impact_rows(args.directory)
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
@@ -147,7 +202,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
         (args.out / "IMPACTS.md").write_text(text)
-        write_csv(rows, args.out / "impacts.csv")
+        if not from_rows:
+            write_csv(rows, args.out / "impacts.csv")
     return 0
 
 

@@ -10,7 +10,9 @@ labels here (:func:`learn`, called by :meth:`analysis.records.LoadedRecord.of`),
 
 from __future__ import annotations
 
+import csv
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 HUMAN_LABELS: Mapping[str, str] = {
@@ -36,6 +38,10 @@ PLANNER_LABELS: Mapping[str, str] = {
 """The planners in their canonical order (S1.4 then the extensions'), and fallback labels."""
 
 _learnt: dict[str, dict[str, str]] = {"human": {}, "planner": {}}
+#: The label tables a per-trial summary keeps beside its ``trials.csv`` (a trials table has no
+#: config to learn from; :mod:`analysis.summaries`, :mod:`analysis.omega_curve`): columns
+#: ``planner, label, ...`` and ``human, label``.
+PLANNERS_FILE, BEHAVIOURS_FILE = "planners.csv", "behaviours.csv"
 
 
 def learn(config: Mapping[str, Any]) -> None:
@@ -51,6 +57,26 @@ def learn(config: Mapping[str, Any]) -> None:
         name, label = block.get("name"), block.get("label")
         if isinstance(name, str) and isinstance(label, str) and label:
             names[name] = label
+
+
+def learn_beside(table: Path) -> None:
+    """Learn the labels of ``planners.csv`` and ``behaviours.csv`` in ``table``'s folder, if any.
+
+    Raises
+    ------
+    ValueError
+        If such a file lacks its name column or ``label``.
+    """
+    for group, name in (("planner", PLANNERS_FILE), ("human", BEHAVIOURS_FILE)):
+        path = table.parent / name
+        if not path.is_file():
+            continue
+        with path.open(newline="", encoding="utf-8") as handle:
+            reader = csv.DictReader(handle)
+            if not {group, "label"} <= set(reader.fieldnames or ()):
+                raise ValueError(f"{path}: expected the columns {group!r} and 'label'")
+            for row in reader:
+                learn({group: {"name": row[group], "label": row["label"]}})
 
 
 def forget() -> None:

@@ -67,6 +67,7 @@ from analysis.collect import Collection, InputError, gather, trials_frame, write
 from analysis.compare import load_run
 from analysis.figures import save_figure
 from analysis.stats import holm, match_pairs, signed_rank_test
+from analysis.summaries import BEHAVIOURS_FILE, PLANNERS_FILE, behaviour_rows, planner_rows
 from analysis.tables import order_envs, order_humans
 from records.checks import canonical_json, flatten
 
@@ -89,7 +90,6 @@ LOWEST: Mapping[str, float] = {"n_itr": 1.0, "n_unsafe_collisions": 0.0, "n_safe
 POOLED = "all"
 #: File names of the summaries.
 CURVE_FILE, BASELINE_FILE = "curve.csv", "baseline.csv"
-PLANNERS_FILE, BEHAVIOURS_FILE = "planners.csv", "behaviours.csv"
 #: The config block that differs between a baseline trial and the curve's trials.
 PLANNER_BLOCK = "planner"
 
@@ -183,24 +183,6 @@ def check_same_trials(curve: Collection, base: Collection, planners: Sequence[st
                 )
 
 
-def _planner_rows(collection: Collection, source: str, keep: Sequence[str] | None) -> list[dict]:
-    rows: dict[str, dict] = {}
-    for record in collection.ok_records:
-        block = record.config.get(PLANNER_BLOCK, {})
-        name = record.key.planner
-        if (keep is not None and name not in keep) or name in rows:
-            continue
-        rows[name] = {
-            "planner": name,
-            "label": block.get("label") or name,
-            "safety": block.get("safety"),
-            "omega_max": block.get("omega_max"),
-            "omega_max_judged": block.get("omega_max_judged"),
-            "source": source,
-        }
-    return list(rows.values())
-
-
 def summarise(
     run: Path, summaries: Path, base: Path | None, planners: Sequence[str] = BASELINE_PLANNERS
 ) -> list[Path]:
@@ -214,7 +196,7 @@ def summarise(
     if frame.empty or not (frame["status"] == "ok").any():
         raise InputError(f"{run}: no ok trial")
     tables = {CURVE_FILE: frame}
-    rows = _planner_rows(curve, str(run), None)
+    rows = planner_rows(curve, str(run), None)
     collections = [curve]
     if base is not None:
         baseline = gather(base, exclude=[base / "report"])
@@ -230,16 +212,11 @@ def summarise(
         tables[BASELINE_FILE] = table.loc[keep]
         known = {row["planner"] for row in rows}
         rows += [
-            r for r in _planner_rows(baseline, str(base), planners) if r["planner"] not in known
+            r for r in planner_rows(baseline, str(base), planners) if r["planner"] not in known
         ]
         collections.append(baseline)
     tables[PLANNERS_FILE] = pd.DataFrame(rows)
-    humans: dict[str, str] = {}
-    for collection in collections:
-        for record in collection.ok_records:
-            block = record.config.get("human", {})
-            humans.setdefault(record.key.human, block.get("label") or record.key.human)
-    tables[BEHAVIOURS_FILE] = pd.DataFrame({"human": list(humans), "label": list(humans.values())})
+    tables[BEHAVIOURS_FILE] = behaviour_rows(collections)
     if base is None:  # a baseline of an earlier summarise would pair with this run
         (summaries / BASELINE_FILE).unlink(missing_ok=True)
     # Exact: the summaries are the report's input, its tests must see the records' values.

@@ -158,3 +158,59 @@ def test_impacts_are_taken_at_the_worst_instant(tmp_path: Path) -> None:
         assert row.unsafe == (omega > synthetic.OMEGA_JUDGED[row.planner])
         relative = omega / synthetic.IMPACT_FACTOR
         assert abs(row.robot_speed - row.human_speed) <= relative + 1e-9
+
+
+def test_a_run_kept_as_summaries_rebuilds_its_impacts_and_its_pairing(tmp_path: Path) -> None:
+    """analysis.summaries (docs/records.md, "Summaries"): IMPACTS.md from the per-collision
+    summary is IMPACTS.md from the records (but for the source it names), and the pairing from
+    the per-trial summary is the pairing from the records, labels included."""
+    from analysis import labels
+    from analysis.impacts import main as impacts_main
+    from analysis.summaries import main as summaries_main
+
+    sweep = synthetic.write_sweep(tmp_path / "sweep", synthetic.all_keys(envs=("env1",)))
+    summaries = tmp_path / "summaries"
+    assert summaries_main([str(sweep.root), str(summaries)]) == 0
+    assert impacts_main([str(sweep.root), "--out", str(tmp_path / "from_records")]) == 0
+    assert impacts_main([str(summaries / "impacts.csv"), "--out", str(tmp_path / "from_rows")]) == 0
+    assert not (tmp_path / "from_rows" / "impacts.csv").exists()  # the rows are the input
+    a = (tmp_path / "from_records" / "IMPACTS.md").read_text().splitlines()
+    b = (tmp_path / "from_rows" / "IMPACTS.md").read_text().splitlines()
+    assert a[1:] == b[1:] and len(a) > 3
+    assert a[0] != b[0] and "impacts.csv" in b[0]
+    pairs = ["--pair", "ca=casi_03"]
+    planners = pd.read_csv(summaries / "planners.csv")
+    planners.loc[planners["planner"] == "casi_03", "label"] = "CASI low"
+    planners.to_csv(summaries / "planners.csv", index=False)
+    for name, variants in (("records", sweep.root), ("rows", summaries / "trials.csv")):
+        labels.forget()  # each pairing learns its labels from its own input
+        out = tmp_path / f"paired_{name}"
+        assert variants_main([str(sweep.root), str(variants), *pairs, "--out", str(out)]) == 0
+    labels.forget()
+    by_records = (tmp_path / "paired_records" / "variants.csv").read_text()
+    assert by_records == (tmp_path / "paired_rows" / "variants.csv").read_text()
+    assert "CASI low" not in (tmp_path / "paired_records" / "VARIANTS.md").read_text()
+    assert "CASI low" in (tmp_path / "paired_rows" / "VARIANTS.md").read_text()
+
+
+def test_an_impacts_table_without_its_columns_is_refused(tmp_path: Path) -> None:
+    from analysis.impacts import main as impacts_main
+
+    bad = tmp_path / "impacts.csv"
+    bad.write_text("env,human,planner\nenv1,indep,ca\n")
+    assert impacts_main([str(bad)]) == 2
+    other = tmp_path / "impacts.txt"
+    other.write_text("x")
+    assert impacts_main([str(other)]) == 2
+
+
+def test_a_label_table_without_its_columns_is_refused(tmp_path: Path) -> None:
+    from analysis.collect import InputError
+    from analysis.compare import load_run
+    from analysis.summaries import main as summaries_main
+
+    sweep = synthetic.write_sweep(tmp_path / "sweep", synthetic.all_keys(envs=("env1",)))
+    assert summaries_main([str(sweep.root), str(tmp_path / "s")]) == 0
+    (tmp_path / "s" / "behaviours.csv").write_text("name,label\nindep,H\n")
+    with pytest.raises(InputError, match=r"behaviours\.csv: expected the columns 'human'"):
+        load_run(tmp_path / "s" / "trials.csv")

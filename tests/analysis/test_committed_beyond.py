@@ -27,15 +27,25 @@ RESULTS = REPO / "results"
 #: The pairs of `make report-noise-aware` and `make report-stress-pn` (Makefile NOISE_AWARE_PAIRS).
 NOISE_AWARE_PAIRS = ("ca=ca_pn", "casi_06=casi_06_pn", "casi_03=casi_03_pn")
 #: The runs of planner variants, each with its committed baseline (Makefile NOISE_AWARE_BASELINE,
-#: STRESS_PN_BASELINE), the run that baseline is extracted from and its environments.
+#: STRESS_PN_BASELINE), the run that baseline is extracted from, its environments and the
+#: variants' side of the pairing (records, or the per-trial summary of a run committed as
+#: summaries, docs/records.md).
 PAIRED_RUNS = {
-    "noise_aware": ("results/noise_aware/paper_baseline_trials.csv", "paper", "env1,env2"),
+    "noise_aware": (
+        "results/noise_aware/paper_baseline_trials.csv",
+        "paper",
+        "env1,env2",
+        "results/noise_aware/records",
+    ),
     "stress_pn": (
         "results/stress_pn/stress_baseline_trials.csv",
         "stress",
         "env1,env2,env3,env4,env5",
+        "results/stress_pn/summaries/trials.csv",
     ),
 }
+#: The runs committed as per-trial summaries, not records (Makefile SUMMARY_RUNS).
+SUMMARY_RUNS = ("stress_pn",)
 #: The pairs of `make report-baselines` (Makefile BASELINES_PAIRS, BASELINES_STRESS_PAIRS).
 BASELINES_PAIRS = (
     "--pair ca=ssm --pair casi_06=ssm --pair casi_03=ssm --pair ca=pfl --pair casi_06=pfl "
@@ -58,8 +68,20 @@ def _committed(run: str) -> Path:
     return records
 
 
+def _summaries(run: str) -> Path:
+    summaries = RESULTS / run / "summaries"
+    if not (summaries / "trials.csv").is_file():
+        pytest.skip(f"no committed {run} run: {summaries.relative_to(REPO)} is absent")
+    return summaries
+
+
+def _committed_run(run: str) -> Path:
+    """The committed run's records, or the summaries of a run committed as summaries."""
+    return _summaries(run) if run in SUMMARY_RUNS else _committed(run)
+
+
 @pytest.mark.parametrize(
-    "run", ["stress", "noise_aware", "stress_pn", "stress_fast", "baselines", "baselines_stress"]
+    "run", ["stress", "noise_aware", "stress_fast", "baselines", "baselines_stress"]
 )
 def test_committed_report_is_reproduced(run: str) -> None:
     records = _committed(run)
@@ -71,12 +93,11 @@ def test_committed_report_is_reproduced(run: str) -> None:
 def test_committed_pairing_of_the_noise_aware_planners_is_reproduced(
     run: str, tmp_path: Path
 ) -> None:
-    records = _committed(run)
+    _committed_run(run)
     pairs = [arg for pair in NOISE_AWARE_PAIRS for arg in ("--pair", pair)]
     out = tmp_path / "paired"
-    baseline = PAIRED_RUNS[run][0]
-    arguments = [baseline, f"results/{run}/records", *pairs]
-    assert records == RESULTS / run / "records"
+    baseline, _, _, variants = PAIRED_RUNS[run]
+    arguments = [baseline, variants, *pairs]
     here = Path.cwd()
     os.chdir(REPO)  # the sources are named relative to the repository in VARIANTS.md
     try:
@@ -93,8 +114,8 @@ def test_the_stress_pn_baseline_is_the_stress_run(tmp_path: Path) -> None:
     """The stress_pn pairing's baseline is what `make stress-pn` extracts from the committed
     stress run (`analysis.ablation baseline`), not a hand-made table. (The committed noise-aware
     baseline is the paper run of the earlier human, until the widened grid is rerun.)"""
-    _committed("stress_pn")
-    baseline, source, envs = PAIRED_RUNS["stress_pn"]
+    _committed_run("stress_pn")
+    baseline, source, envs, _ = PAIRED_RUNS["stress_pn"]
     rebuilt = tmp_path / "baseline.csv"
     records = str(RESULTS / source / "records")
     assert ablation_main(["baseline", records, str(rebuilt), "--envs", envs]) == 0
@@ -171,17 +192,45 @@ def test_the_fast_robot_makes_impacts_unsafe_by_its_own_speed() -> None:
 
 @pytest.mark.parametrize("run", ["stress", "stress_pn", "stress_fast", "baselines_stress"])
 def test_committed_impacts_of_the_stress_runs_are_reproduced(run: str, tmp_path: Path) -> None:
-    _committed(run)
+    """IMPACTS.md (and impacts.csv) from the records; for a run committed as summaries,
+    IMPACTS.md from its committed per-collision summary."""
+    _committed_run(run)
+    summary = run in SUMMARY_RUNS
     here = Path.cwd()
     os.chdir(REPO)  # the records are named relative to the repository in IMPACTS.md
     try:
-        assert impacts_main([f"results/{run}/records", "--out", str(tmp_path)]) == 0
+        given = f"results/{run}/summaries/impacts.csv" if summary else f"results/{run}/records"
+        assert impacts_main([given, "--out", str(tmp_path)]) == 0
     finally:
         os.chdir(here)
-    for name in ("IMPACTS.md", "impacts.csv"):
+    for name in ("IMPACTS.md",) if summary else ("IMPACTS.md", "impacts.csv"):
         committed = RESULTS / run / "impacts" / name
         difference = compare_text(name, committed.read_text(), (tmp_path / name).read_text())
         assert difference is None, difference.describe()
+
+
+@pytest.mark.parametrize("run", SUMMARY_RUNS)
+def test_committed_summaries_agree_with_themselves(run: str) -> None:
+    """A run committed as summaries: every trial's collisions in its per-trial table are the
+    collisions the audit recomputed from the sub-steps (impacts.csv, one row per collision), in
+    number and in the unsafe ones; and its label tables name every planner and behaviour."""
+    summaries = _summaries(run)
+    trials = pd.read_csv(summaries / "trials.csv")
+    impacts = pd.read_csv(summaries / "impacts.csv")
+    keys = ["env", "human", "planner", "trial"]
+    counted = impacts.groupby(keys).agg(n=("omega", "size"), unsafe=("unsafe", "sum"))
+    merged = trials.merge(counted.reset_index(), on=keys, how="left").fillna({"n": 0, "unsafe": 0})
+    assert len(merged) == len(trials) and len(counted) <= len(trials)
+    assert (merged["n"] == merged["n_collisions"]).all()
+    assert (merged["unsafe"] == merged["n_unsafe_collisions"]).all()
+    assert merged["n"].sum() == len(impacts) > 0
+    planners = pd.read_csv(summaries / "planners.csv")
+    behaviours = pd.read_csv(summaries / "behaviours.csv")
+    assert set(trials["planner"]) == set(planners["planner"])
+    assert set(trials["human"]) == set(behaviours["human"])
+    provenance = pd.read_csv(summaries / "provenance.csv")
+    assert provenance[keys].equals(trials[keys])
+    assert provenance["git_dirty"].eq(False).all(), "a committed trial ran on a dirty tree"
 
 
 @pytest.mark.parametrize("curve", ["omega_curve", "omega_curve_stress"])
