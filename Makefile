@@ -352,6 +352,10 @@ bench: $(STAMP) ## Planner and trial benchmark: prints PlanTime, trial wall time
 bench-startup: $(STAMP) ## A single trial's start-up (spawn to trial start) and trial time, median of 5 runs
 	$(PY) -m pipeline.tools.bench_startup
 
+.PHONY: bench-fresh
+bench-fresh: $(STAMP) ## make reproduce on a fresh clone with an empty NLP cache, timed in its parts (venv, compile, sweep, compaction, reports; ~20 min)
+	$(PY) -m pipeline.tools.bench_fresh --jobs $(JOBS)
+
 .PHONY: bench-sweep
 bench-sweep: nlp-cache ## A fixed 90-trial sweep on 1 and 2 workers: trials/s, speed-up, overhead share
 	$(PY) -m pipeline.tools.bench_sweep
