@@ -549,6 +549,15 @@ def write_csv(frame: pd.DataFrame, path: Path, exact: bool = False) -> Path:
     return path
 
 
+def read_csv(path: Path) -> pd.DataFrame:
+    """Read a table :func:`write_csv` wrote: only an empty field is missing.
+
+    pandas by default also reads ``None``, ``NA``, ``null`` or ``nan`` as missing, which would
+    turn the label of the unconstrained baseline, ``None``, into NaN.
+    """
+    return pd.read_csv(path, keep_default_na=False, na_values=[""])
+
+
 class InputError(Exception):
     """The input directory cannot be analysed; the message names the directory or files."""
 

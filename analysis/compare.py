@@ -33,6 +33,7 @@ from analysis.collect import (
     InputError,
     gather,
     ok_trials,
+    read_csv,
     trials_frame,
     write_csv,
 )
@@ -73,7 +74,7 @@ def load_run(path: Path) -> pd.DataFrame:
     if path.is_file():
         if path.suffix != ".csv":
             raise InputError(f"{path}: expected a records directory or a trials.csv")
-        frame = pd.read_csv(path)
+        frame = read_csv(path)
         missing = [c for c in (*KEY_COLUMNS, "status") if c not in frame.columns]
         if missing:
             raise InputError(f"{path}: not a trials table (no column {', '.join(missing)})")

@@ -32,7 +32,7 @@ import numpy as np
 import pandas as pd
 
 from analysis.audit import CollisionEvent, audit_records
-from analysis.collect import Collection, InputError, gather, write_csv
+from analysis.collect import Collection, InputError, gather, read_csv, write_csv
 from analysis.records import LoadedRecord, NearContacts, load_contacts
 from analysis.tables import order_planners, planner_label
 
@@ -134,7 +134,7 @@ def read_impact_rows(path: Path) -> pd.DataFrame:
         If a column is missing or a verdict column holds anything but True/False.
     """
     try:
-        rows = pd.read_csv(path)
+        rows = read_csv(path)
     except (OSError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
         raise InputError(f"{path}: not a readable impacts.csv ({exc})") from exc
     missing = [c for c in COLUMNS if c not in rows.columns]

@@ -63,7 +63,7 @@ import pandas as pd
 from scipy import stats
 
 import records
-from analysis.collect import Collection, InputError, gather, trials_frame, write_csv
+from analysis.collect import Collection, InputError, gather, read_csv, trials_frame, write_csv
 from analysis.compare import load_run
 from analysis.figures import save_figure
 from analysis.stats import holm, match_pairs, signed_rank_test
@@ -273,7 +273,7 @@ def read_summaries(summaries: Path) -> CurveInput:
         frames.append(base)
         sources.append(str(summaries / BASELINE_FILE))
     trials = pd.concat(frames, ignore_index=True)
-    planners = pd.read_csv(summaries / PLANNERS_FILE)
+    planners = read_csv(summaries / PLANNERS_FILE)
     unknown = sorted(set(trials["planner"]) - set(planners["planner"]))
     if unknown:
         raise InputError(f"{summaries / PLANNERS_FILE}: no row for planner(s) {', '.join(unknown)}")
@@ -281,7 +281,7 @@ def read_summaries(summaries: Path) -> CurveInput:
         raise InputError(
             f"{summaries / PLANNERS_FILE}: no CA planner (safety: ca), the curve's limit"
         )
-    behaviours = pd.read_csv(summaries / BEHAVIOURS_FILE)
+    behaviours = read_csv(summaries / BEHAVIOURS_FILE)
     labels = dict(zip(behaviours["human"], behaviours["label"], strict=True))
     return CurveInput(trials, planners, labels, tuple(sources))
 

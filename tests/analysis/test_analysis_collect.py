@@ -8,6 +8,7 @@ import shutil
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from analysis.collect import (
@@ -138,3 +139,20 @@ def test_unreadable_records_fatal_unless_allowed(sweep: synthetic.Sweep) -> None
     assert [p.path for p in collection.problems] == [path]
     assert collection.missing == (TrialKey("env1", "indep", "ca", 0),)
     assert np.isclose(collection.completeness.n_unreadable, 1)
+
+
+def test_read_csv_reads_back_what_write_csv_wrote_labels_named_none_included(
+    tmp_path: Path,
+) -> None:
+    """The unconstrained baseline's label is "None": pandas' default reader makes it NaN (it
+    did, in the stress curve's report); only an empty field is missing."""
+    from analysis.collect import read_csv, write_csv
+
+    frame = pd.DataFrame(
+        {"planner": ["none", "ca"], "label": ["None", "CA"], "omega_max": [float("nan"), 0.3]}
+    )
+    for exact in (False, True):
+        back = read_csv(write_csv(frame, tmp_path / f"t{exact}.csv", exact=exact))
+        assert back["label"].tolist() == ["None", "CA"]
+        assert np.isnan(back["omega_max"][0]) and back["omega_max"][1] == 0.3
+    assert pd.read_csv(tmp_path / "tFalse.csv")["label"].isna()[0]  # what the fix is for
