@@ -236,7 +236,7 @@ def test_committed_summaries_agree_with_themselves(run: str) -> None:
 @pytest.mark.parametrize("curve", ["omega_curve", "omega_curve_stress"])
 def test_committed_omega_curve_is_reproduced(curve: str) -> None:
     """`make report-omega-curve`: the committed curve's report is what its committed summaries
-    give (docs/extensions.md). Skipped until the curve has been run and committed."""
+    give (docs/extensions.md). Skipped in a checkout without the curve's summaries."""
     summaries = RESULTS / curve / "summaries"
     if not summaries.is_dir():
         pytest.skip(f"no committed {curve} run: {summaries.relative_to(REPO)} is absent")
