@@ -2,7 +2,7 @@
 
 Usage::
 
-    python -m analysis.animate TRIAL_DIR [--out FILE.gif]
+    python -m analysis.animate TRIAL_DIR [--out FILE.gif] [--steps FIRST:LAST]
     python -m analysis.animate RECORDS_DIR --trial ENV,HUMAN,PLANNER,TRIAL [--out FILE.gif]
 
 ``TRIAL_DIR`` holds a trial's ``record.json`` (and, if written, its ``trajectory.npz``);
@@ -14,6 +14,9 @@ far, the robot's executed plan ``pR^1..pR^4`` and the four predicted position el
 potential Omega (S5) of the step. The paths are drawn at the 0.01-s sub-steps when the trial's
 ``trajectory.npz`` is there, else through the positions at the start of each step (a compact
 record keeps only the sub-steps near a contact). The last frame is the end of the trial.
+``--steps FIRST:LAST`` draws only the frames FIRST..LAST (the end of the trial is frame
+``len(steps)``; either side may be left out, ``--steps 40:`` the last ten of a 50-step trial),
+for a long trial whose moment of interest is short.
 
 Writes ``FILE.gif`` and ``FILE.png``, the overview: the whole trial in one picture. Without
 ``--out`` both go beside the record (:func:`default_out`): into the trial directory of a raw
@@ -305,16 +308,26 @@ def animation_figure() -> tuple[Figure, Axes]:
     return fig, ax
 
 
-def write_gif(record: LoadedRecord, trajectory: records.Trajectory | None, path: Path) -> int:
-    """Write the animation; returns the number of frames (steps + the end)."""
+def write_gif(
+    record: LoadedRecord,
+    trajectory: records.Trajectory | None,
+    path: Path,
+    frames: range | None = None,
+) -> int:
+    """Write the animation; returns the number of frames.
+
+    ``frames``: the frames to draw, of ``0..len(steps)`` (the last is the end of the trial);
+    default all of them.
+    """
     paths = trial_paths(record, trajectory)
     collisions = collision_points(record, trajectory)
     fig, ax = animation_figure()
-    n_frames = len(record.steps) + 1
+    frames = range(len(record.steps) + 1) if frames is None else frames
+    n_frames = len(frames)
     anim = FuncAnimation(
         fig,
         lambda frame: draw_frame(ax, record, paths, collisions, frame),
-        frames=n_frames,
+        frames=list(frames),
         repeat=False,
     )
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -433,6 +446,33 @@ def parse_trial(text: str) -> tuple[str, str, str, int]:
     return (parts[0], parts[1], parts[2], int(parts[3]))
 
 
+def parse_steps(text: str) -> tuple[int | None, int | None]:
+    """``FIRST:LAST`` (either may be empty) -> (first, last)."""
+    first, sep, last = text.partition(":")
+    if not sep or not all(x.strip().isdigit() for x in (first, last) if x.strip()):
+        raise argparse.ArgumentTypeError("expected FIRST:LAST, e.g. 10:20, 40: or :5")
+    return (int(first) if first.strip() else None, int(last) if last.strip() else None)
+
+
+def frame_range(steps: tuple[int | None, int | None] | None, n_steps: int) -> range:
+    """The frames ``--steps`` asks for, of ``0..n_steps``.
+
+    Raises
+    ------
+    InputError
+        If the window is empty or leaves the trial.
+    """
+    if steps is None:
+        return range(n_steps + 1)
+    first = 0 if steps[0] is None else steps[0]
+    last = n_steps if steps[1] is None else steps[1]
+    if not 0 <= first <= last <= n_steps:
+        raise InputError(
+            f"--steps {first}:{last}: the trial has frames 0..{n_steps} (its end is {n_steps})"
+        )
+    return range(first, last + 1)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Command line (module docstring)."""
     parser = argparse.ArgumentParser(
@@ -452,9 +492,17 @@ def main(argv: Sequence[str] | None = None) -> int:
         default=None,
         help="the GIF to write (and FILE.png); default: beside the record (module docstring)",
     )
+    parser.add_argument(
+        "--steps",
+        type=parse_steps,
+        default=None,
+        metavar="FIRST:LAST",
+        help="draw only these frames (default: every step and the end)",
+    )
     args = parser.parse_args(argv)
     try:
         record, trajectory = load_trial(args.directory, args.trial)
+        frames = frame_range(args.steps, len(record.steps))
     except InputError as error:
         print(f"error: {error}", file=sys.stderr)
         return EXIT_INPUT
@@ -462,8 +510,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     out.parent.mkdir(parents=True, exist_ok=True)
     gif = out.with_suffix(".gif")
     png = out.with_suffix(".png")
-    print(f"drawing {len(record.steps) + 1} frames into {gif} ...", flush=True)
-    n_frames = write_gif(record, trajectory, gif)
+    print(f"drawing {len(frames)} frames into {gif} ...", flush=True)
+    n_frames = write_gif(record, trajectory, gif, frames)
     fig = overview_figure(record, trajectory)
     fig.savefig(png, dpi=PNG_DPI)
     plt.close(fig)

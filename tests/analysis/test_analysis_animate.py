@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -41,10 +42,36 @@ def test_compact_records_with_trial_key(sweep: synthetic.Sweep, tmp_path: Path) 
     compact_directory(sweep.root, compact)
     out = tmp_path / "c.gif"
     trial = ",".join(str(part) for part in KEY)
-    assert animate.main([str(compact), "--trial", trial, "--out", str(out)]) == 0
+    # A window of the trial (the whole one is drawn from the raw record above): --steps 2:4.
+    assert animate.main([str(compact), "--trial", trial, "--out", str(out), "--steps", "2:4"]) == 0
     record, trajectory = animate.load_trial(compact, KEY)
     assert trajectory is None and record.contacts is not None
-    assert _frames(out) == len(record.steps) + 1
+    assert _frames(out) == 3
+
+
+@pytest.mark.parametrize(
+    ("steps", "expected"), [("2:4", range(2, 5)), (":1", range(2)), ("5:", None), (":", None)]
+)
+def test_steps_choose_a_window_of_the_frames(steps: str, expected: range | None) -> None:
+    first, last = animate.parse_steps(steps)
+    window = animate.frame_range((first, last), 20)
+    assert window == (expected if expected is not None else range(first or 0, 21))
+
+
+@pytest.mark.parametrize("steps", ["3", "a:b", "1:2:3"])
+def test_a_malformed_window_is_refused(steps: str) -> None:
+    with pytest.raises(argparse.ArgumentTypeError):
+        animate.parse_steps(steps)
+
+
+def test_a_window_outside_the_trial_is_a_one_line_error(
+    sweep: synthetic.Sweep, capsys: pytest.CaptureFixture[str]
+) -> None:
+    directory = synthetic.trial_dir(sweep.root, KEY)
+    n = len(load_record(directory / "record.json").steps)
+    assert animate.main([str(directory), "--steps", f"{n - 1}:{n + 1}"]) == animate.EXIT_INPUT
+    assert f"the trial has frames 0..{n}" in capsys.readouterr().err
+    assert not list(directory.glob("*.gif"))  # nothing drawn
 
 
 def test_frames_show_plan_ellipsoids_collisions_status_and_omega(sweep: synthetic.Sweep) -> None:
@@ -97,13 +124,13 @@ def test_without_out_the_gif_goes_beside_the_record_never_into_the_cwd(
     cwd.mkdir()
     monkeypatch.chdir(cwd)
     directory = synthetic.trial_dir(sweep.root, KEY)
-    assert animate.main([str(directory)]) == animate.EXIT_OK
+    assert animate.main([str(directory), "--steps", "0:1"]) == animate.EXIT_OK
     name = "env1_indep_ca_01"
     assert (directory / f"{name}.gif").is_file() and (directory / f"{name}.png").is_file()
     compact = tmp_path / "compact"
     compact_directory(sweep.root, compact)
     trial = ",".join(str(part) for part in KEY)
-    assert animate.main([str(compact), "--trial", trial]) == animate.EXIT_OK
+    assert animate.main([str(compact), "--trial", trial, "--steps", "0:1"]) == animate.EXIT_OK
     assert sorted(p.name for p in (compact / animate.ANIMATIONS).iterdir()) == [
         f"{name}.gif",
         f"{name}.png",
@@ -120,7 +147,8 @@ def test_frames_are_large_enough_to_read_and_a_sweep_says_what_it_does(
     compact_directory(sweep.root, compact)
     capsys.readouterr()
     out = tmp_path / "c.gif"
-    assert animate.main([str(compact), "--trial", ",".join(map(str, KEY)), "--out", str(out)]) == 0
+    trial = ",".join(map(str, KEY))
+    assert animate.main([str(compact), "--trial", trial, "--out", str(out), "--steps", ":2"]) == 0
     with Image.open(out) as image:
         width, height = image.size
     # The legend's 8-point text must be at least 11 px high: 8 / 72 inch x dpi.
@@ -131,5 +159,5 @@ def test_frames_are_large_enough_to_read_and_a_sweep_says_what_it_does(
     )
     lines = capsys.readouterr().out.splitlines()
     assert lines[0] == f"reading the records of {compact} ..."
-    assert lines[1].startswith("drawing ") and lines[1].endswith(f"frames into {out} ...")
+    assert lines[1] == f"drawing 3 frames into {out} ..."
     assert lines[2].startswith(f"wrote {out}")

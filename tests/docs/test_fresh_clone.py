@@ -21,6 +21,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.analysis.test_portable_reports import restricted_environment
+
 REPO = Path(__file__).resolve().parents[2]
 PAPER_RECORDS = REPO / "results" / "paper" / "records"
 
@@ -73,7 +75,13 @@ def test_readme_audit_command_leaves_the_clone_clean(clone: Path) -> None:
     assert porcelain(clone) == ""
 
 
-def test_make_report_leaves_the_clone_clean(clone: Path) -> None:
+def test_make_report_on_another_cpus_float_paths_checks_and_leaves_the_clone_clean(
+    clone: Path,
+) -> None:
+    """``make report`` checks every committed report of the paper's runs, here with numpy's SIMD
+    dispatch restricted and OpenBLAS on other kernels and one thread
+    (tests/analysis/test_portable_reports.py): a CPU unlike the one the reports were made on."""
+    env, _ = restricted_environment()
     # The venv of this checkout stands in for the clone's (-o: do not build .venv there).
     done = subprocess.run(
         [
@@ -85,6 +93,7 @@ def test_make_report_leaves_the_clone_clean(clone: Path) -> None:
             ".venv/.installed",
         ],
         cwd=clone,
+        env=env,
         capture_output=True,
         text=True,
         timeout=600,
