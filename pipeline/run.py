@@ -25,27 +25,19 @@ for _var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
     os.environ.setdefault(_var, "1")
 
 import logging  # noqa: E402
-import re  # noqa: E402
 import sys  # noqa: E402
 from collections.abc import Callable, Mapping  # noqa: E402
 from pathlib import Path  # noqa: E402
 from typing import Any, cast  # noqa: E402
 
 import hydra  # noqa: E402
-import yaml  # noqa: E402
 from hydra.core.hydra_config import HydraConfig  # noqa: E402
-from hydra.errors import (  # noqa: E402
-    HydraException,
-    MissingConfigException,
-    OverrideParseException,
-)
 from hydra.types import RunMode  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
-from omegaconf.errors import OmegaConfBaseException  # noqa: E402
 
 import records  # noqa: E402
-from envs2d.files import YamlSyntaxError, yaml_error_line  # noqa: E402
-from envs2d.validation import ConfigError, closest  # noqa: E402
+from envs2d.files import YamlSyntaxError  # noqa: E402
+from envs2d.validation import ConfigError  # noqa: E402
 from pipeline.campaign import chunks, lock  # noqa: E402
 from pipeline.campaign.runner import (  # noqa: E402
     EXIT_CONFIG,
@@ -57,7 +49,7 @@ from pipeline.campaign.runner import (  # noqa: E402
     trial_line,
 )
 from pipeline.loop.context import TrialContext  # noqa: E402
-from pipeline.settings.compose import compose_config, reuse_mode_probe  # noqa: E402
+from pipeline.settings.compose import config_error_line, reuse_mode_probe  # noqa: E402
 from pipeline.settings.config import (  # noqa: E402
     TrialSettings,
     blame,
@@ -195,22 +187,6 @@ def main(cfg: DictConfig) -> dict[str, Any]:
     return result
 
 
-def _first_line(text: object) -> str:
-    return next((line.strip() for line in str(text).splitlines() if line.strip()), "")
-
-
-def yaml_problem(error: yaml.YAMLError) -> str:
-    """``FILE:LINE:COLUMN: PROBLEM`` of a YAML error (bad syntax, or a ``!!python`` tag).
-
-    Configs are plain YAML data: OmegaConf's loader constructs no Python object, so a tag
-    such as ``!!python/object/apply:os.system`` is refused; this names where it is.
-    """
-    line = yaml_error_line(error)
-    if isinstance(error, yaml.constructor.ConstructorError):
-        line += " (configs are plain YAML data; no tag constructs an object)"
-    return line
-
-
 def short_error(error: BaseException) -> str | None:
     """One or two lines for an invalid config or override, or a refusal (the results folder is
     locked, or would be overwritten); None for any other exception.
@@ -227,97 +203,11 @@ def short_error(error: BaseException) -> str | None:
     """
     if isinstance(error, REFUSALS):
         return f"error: {error}"
-    if isinstance(error, yaml.YAMLError):  # a config file that is not plain YAML data
-        return f"error: {yaml_problem(error)}"
     # The sweeper's pre-flight error (its own text). Matched by name: Hydra's plugin discovery
     # imports the sweeper module itself, so its class is not the one an import here would see.
     if type(error).__name__ == "SweepConfigError":
         return f"error: {error}"
-    if isinstance(error, OverrideParseException):
-        return f"error: command line: cannot parse the override {error.override!r}: " + (
-            _first_line(error.message).removeprefix("LexerNoViableAltException: ")
-        )
-    if isinstance(error, MissingConfigException):
-        options = ", ".join(error.options or ())
-        missing = error.missing_cfg_file or _first_line(error)
-        return f"error: command line: no config {missing!r}" + (
-            f" (available: {options})" if options else ""
-        )
-    syntax = _yaml_error(error)
-    if syntax is not None:  # a config file that does not parse, not the command line
-        return f"error: {yaml_error_line(syntax)}"
-    if isinstance(error, HydraException | OmegaConfBaseException):
-        cause = error.__cause__
-        detail = f": {_first_line(cause)}" if cause is not None else ""
-        text = f"error: command line: {_first_line(error).rstrip('.')}{detail}"
-        found = _NOT_IN_CONFIG.search(str(error))
-        guess = suggest_key(found.group(1)) if found else None
-        return text + (f" (did you mean {guess!r}?)" if guess else "")
-    return None
-
-
-#: Hydra's words for an override of a key that the config does not have.
-_NOT_IN_CONFIG = re.compile(r"Could not override '([^']+)'")
-
-
-def _yaml_error(error: BaseException) -> yaml.YAMLError | None:
-    """The YAML syntax error behind ``error`` (Hydra wraps it), or None."""
-    seen: set[int] = set()
-    current: BaseException | None = error
-    while current is not None and id(current) not in seen:
-        if isinstance(current, yaml.YAMLError):
-            return current
-        seen.add(id(current))
-        current = current.__cause__ or current.__context__
-    return None
-
-
-def closest_key(tree: Mapping[str, Any], key: str) -> str | None:
-    """The existing dotted key closest to ``key`` (``loop.max_step`` -> ``loop.max_steps``).
-
-    Walks ``key`` part by part; the first part that is not there is replaced by the closest key
-    at its level (:func:`envs2d.validation.closest`), and the walk goes on below it.
-
-    Parameters
-    ----------
-    tree : Mapping
-        The composed config as plain data (``hydra`` included).
-    key : str
-        The dotted key of an override, ``+``/``~`` prefixes removed.
-
-    Returns
-    -------
-    str or None
-        The suggestion, or None when no part has a close match (or nothing is wrong).
-    """
-    parts = key.lstrip("+~").split(".")
-    node: Any = tree
-    out: list[str] = []
-    changed = False
-    for part in parts:
-        if not isinstance(node, Mapping):
-            return None
-        if part not in node:
-            guess = closest(part, [str(k) for k in node])
-            if guess is None:
-                return None
-            part, changed = guess, True
-        out.append(part)
-        node = node[part]
-    return ".".join(out) if changed else None
-
-
-def suggest_key(key: str) -> str | None:
-    """:func:`closest_key` in the default config composed from ``conf/`` (None on any failure:
-    a suggestion must never hide the error it decorates)."""
-    from hydra.core.global_hydra import GlobalHydra
-
-    try:
-        GlobalHydra.instance().clear()
-        tree = compose_config(with_hydra=True)
-    except Exception:  # best effort, see the docstring
-        return None
-    return closest_key(tree, key)
+    return config_error_line(error)
 
 
 def cli(entry: Callable[[], Any] = main) -> int:

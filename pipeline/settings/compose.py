@@ -8,18 +8,23 @@ runs outside ``python -m pipeline.run`` (the benchmarks, the NLP cache, tests).
 from __future__ import annotations
 
 import os
-from collections.abc import Callable, Sequence
+import re
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
+import yaml
 from hydra import compose, initialize_config_dir
 from hydra._internal.config_loader_impl import ConfigLoaderImpl
 from hydra.core.override_parser.overrides_parser import OverridesParser
+from hydra.errors import HydraException, MissingConfigException, OverrideParseException
 from hydra.types import RunMode
 from omegaconf import DictConfig, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
-from envs2d.files import CONF_DIR
+from envs2d.files import CONF_DIR, YamlSyntaxError, yaml_error_line
+from envs2d.validation import ConfigError, closest
 from pipeline.settings.config import TrialSettings, build_settings
 
 #: The paper's planners (conf/planner/): CA and CASI at Omega_max 0.6 and 0.3.
@@ -165,3 +170,144 @@ def reuse_mode_probe() -> None:
 
     load_configuration.hydra_load = load  # type: ignore[attr-defined]  # Hydra's own
     ConfigLoaderImpl.load_configuration = load_configuration  # type: ignore[method-assign]
+
+
+# ---------------------------------------------------------------- config errors in one line
+#
+# Shared by ``python -m pipeline.run`` (:func:`pipeline.run.short_error`, which adds the
+# campaign's refusals and the sweeper's pre-flight errors) and by the tools that compose configs
+# in their own process (``pipeline.tools.nlp_cache``, ``pipeline.tools.bench``): a bad override
+# given to ``make nlp-cache`` is the same one line it is to ``pipeline.run``. Here because these
+# are Hydra's exceptions, and this is the settings layer's one module that knows Hydra.
+
+#: Config errors of the settings layer whose own text is the line.
+CONFIG_REFUSALS: tuple[type[BaseException], ...] = (ConfigError, YamlSyntaxError)
+
+
+def first_line(text: object) -> str:
+    return next((line.strip() for line in str(text).splitlines() if line.strip()), "")
+
+
+def yaml_problem(error: yaml.YAMLError) -> str:
+    """``FILE:LINE:COLUMN: PROBLEM`` of a YAML error (bad syntax, or a ``!!python`` tag).
+
+    Configs are plain YAML data: OmegaConf's loader constructs no Python object, so a tag
+    such as ``!!python/object/apply:os.system`` is refused; this names where it is.
+    """
+    line = yaml_error_line(error)
+    if isinstance(error, yaml.constructor.ConstructorError):
+        line += " (configs are plain YAML data; no tag constructs an object)"
+    return line
+
+
+def config_error_line(error: BaseException) -> str | None:
+    """One or two lines for an invalid config file or override; None for any other exception.
+
+    Returns
+    -------
+    str or None
+        ``error: ...`` naming the file (or "command line"), the key and the value.
+    """
+    if isinstance(error, CONFIG_REFUSALS):
+        return f"error: {error}"
+    if isinstance(error, yaml.YAMLError):  # a config file that is not plain YAML data
+        return f"error: {yaml_problem(error)}"
+    if isinstance(error, OverrideParseException):
+        return f"error: command line: cannot parse the override {error.override!r}: " + (
+            first_line(error.message).removeprefix("LexerNoViableAltException: ")
+        )
+    if isinstance(error, MissingConfigException):
+        options = ", ".join(error.options or ())
+        missing = error.missing_cfg_file or first_line(error)
+        return f"error: command line: no config {missing!r}" + (
+            f" (available: {options})" if options else ""
+        )
+    syntax = _yaml_error(error)
+    if syntax is not None:  # a config file that does not parse, not the command line
+        return f"error: {yaml_error_line(syntax)}"
+    if isinstance(error, HydraException | OmegaConfBaseException):
+        cause = error.__cause__
+        detail = f": {first_line(cause)}" if cause is not None else ""
+        text = f"error: command line: {first_line(error).rstrip('.')}{detail}"
+        found = _NOT_IN_CONFIG.search(str(error))
+        guess = suggest_key(found.group(1)) if found else None
+        return text + (f" (did you mean {guess!r}?)" if guess else "")
+    return None
+
+
+#: Hydra's words for an override of a key that the config does not have.
+_NOT_IN_CONFIG = re.compile(r"Could not override '([^']+)'")
+
+
+def _yaml_error(error: BaseException) -> yaml.YAMLError | None:
+    """The YAML syntax error behind ``error`` (Hydra wraps it), or None."""
+    seen: set[int] = set()
+    current: BaseException | None = error
+    while current is not None and id(current) not in seen:
+        if isinstance(current, yaml.YAMLError):
+            return current
+        seen.add(id(current))
+        current = current.__cause__ or current.__context__
+    return None
+
+
+def closest_key(tree: Mapping[str, Any], key: str) -> str | None:
+    """The existing dotted key closest to ``key`` (``loop.max_step`` -> ``loop.max_steps``).
+
+    Walks ``key`` part by part; the first part that is not there is replaced by the closest key
+    at its level (:func:`envs2d.validation.closest`), and the walk goes on below it.
+
+    Parameters
+    ----------
+    tree : Mapping
+        The composed config as plain data (``hydra`` included).
+    key : str
+        The dotted key of an override, ``+``/``~`` prefixes removed.
+
+    Returns
+    -------
+    str or None
+        The suggestion, or None when no part has a close match (or nothing is wrong).
+    """
+    parts = key.lstrip("+~").split(".")
+    node: Any = tree
+    out: list[str] = []
+    changed = False
+    for part in parts:
+        if not isinstance(node, Mapping):
+            return None
+        if part not in node:
+            guess = closest(part, [str(k) for k in node])
+            if guess is None:
+                return None
+            part, changed = guess, True
+        out.append(part)
+        node = node[part]
+    return ".".join(out) if changed else None
+
+
+def suggest_key(key: str) -> str | None:
+    """:func:`closest_key` in the default config composed from ``conf/`` (None on any failure:
+    a suggestion must never hide the error it decorates)."""
+    from hydra.core.global_hydra import GlobalHydra
+
+    try:
+        GlobalHydra.instance().clear()
+        tree = compose_config(with_hydra=True)
+    except Exception:  # best effort, see the docstring
+        return None
+    return closest_key(tree, key)
+
+
+def overrides_error(overrides: Sequence[str]) -> str | None:
+    """The one-line error of ``overrides`` on the project's configs, or None when a trial's
+    settings compose and validate with them (for a tool that composes in its own process, to
+    refuse before any compute)."""
+    try:
+        compose_settings(list(overrides))
+    except Exception as error:  # only a config error becomes a line; anything else is raised
+        line = config_error_line(error)
+        if line is None:
+            raise
+        return line
+    return None

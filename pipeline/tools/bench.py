@@ -37,7 +37,11 @@ from pipeline.campaign.provenance import environment_info  # noqa: E402
 from pipeline.loop.context import TrialContext  # noqa: E402
 from pipeline.loop.trial import TrialOutcome, run_trial  # noqa: E402
 from pipeline.method.codegen import FunctionLibrary, compile_all  # noqa: E402
-from pipeline.settings.compose import PLANNERS, compose_settings  # noqa: E402
+from pipeline.settings.compose import (  # noqa: E402
+    PLANNERS,
+    compose_settings,
+    overrides_error,
+)
 from pipeline.settings.config import build_settings  # noqa: E402
 from pipeline.tools.nlp_cache import planner_libraries  # noqa: E402
 
@@ -181,13 +185,17 @@ def print_figures(measured: Measurements) -> None:
     print(f"trial wall time s: {_stats(measured.trial_walls)}")
 
 
-def main(argv: list[str] | None = None) -> None:
-    """Run the benchmark and print its figures."""
+def main(argv: list[str] | None = None) -> int:
+    """Run the benchmark and print its figures (exit status 2 on a config error)."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=5, help="trial indices per condition")
     parser.add_argument("--jobs", type=int, default=os.cpu_count() or 1, help="compilers at once")
     parser.add_argument("overrides", nargs="*", help="config overrides, e.g. codegen.mode=off")
     args = parser.parse_args(argv)
+    problem = overrides_error(args.overrides)
+    if problem is not None:  # before any library is compiled or trial run
+        print(problem, file=sys.stderr)
+        return 2
 
     compiled = compile_libraries(args.overrides, args.jobs)
     started = time.perf_counter()
@@ -211,7 +219,8 @@ def main(argv: list[str] | None = None) -> None:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
     print(f"peak resident memory of this process: {peak:.0f} MiB")
     sys.stdout.flush()
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -25,7 +25,7 @@ from collections.abc import Sequence
 from envs2d.files import CONF_DIR
 from pipeline.method.codegen import FunctionLibrary, compile_all
 from pipeline.method.planner import Planner
-from pipeline.settings.compose import PLANNERS, compose_config, compose_settings
+from pipeline.settings.compose import PLANNERS, compose_config, compose_settings, overrides_error
 
 
 class ExperimentError(ValueError):
@@ -132,9 +132,18 @@ def main(argv: list[str] | None = None) -> int:
         default=list(PLANNERS),
         help=f"planners whose NLPs to compile (default: {' '.join(PLANNERS)})",
     )
-    one.add_argument("overrides", nargs="*", help="config overrides, e.g. codegen.flags=[-O1]")
+    one.add_argument(
+        "overrides",
+        nargs="*",
+        help='config overrides, e.g. \'codegen.flags=["-O1","-ffp-contract=off"]\'',
+    )
     args = parser.parse_args(argv)
+    experiment = [f"experiment={args.experiment}"] if args.experiment is not None else []
     try:
+        problem = overrides_error([*experiment, *args.overrides])
+        if problem is not None:  # before any planner is built
+            print(problem, file=sys.stderr)
+            return 2
         return build(args)
     except ExperimentError as exc:
         print(f"error: {exc}", file=sys.stderr)
