@@ -11,7 +11,8 @@ Two steps, like :mod:`analysis.ablation`:
   curve's trials of its (env, behaviour, trial): the same seed (S1.5) and the same config apart
   from the planner block and the bookkeeping keys; anything else is refused, naming the trial
   and the differing keys. ``SUMMARIES/planners.csv`` and ``behaviours.csv`` hold each planner's
-  ``safety``, ``Omega_max`` and label, and each behaviour's label, from the records' configs.
+  ``safety``, ``Omega_max`` and label, and each behaviour's label, from the records' configs;
+  ``SUMMARIES/provenance.csv`` each swept trial's commit and dirty flag.
 * ``report SUMMARIES [--out DIR]``: from the summaries alone, writes ``omega_curve.csv`` (per
   planner and behaviour, pooled over the environments and per environment: n, mean #Itr,
   #UnsafeColl and #SafeColl with 95% confidence intervals), ``advantage.csv`` (every CASI point
@@ -66,8 +67,15 @@ import records
 from analysis.collect import Collection, InputError, gather, read_csv, trials_frame, write_csv
 from analysis.compare import load_run
 from analysis.figures import save_figure
+from analysis.report import provenance_frame
 from analysis.stats import holm, match_pairs, signed_rank_test
-from analysis.summaries import BEHAVIOURS_FILE, PLANNERS_FILE, behaviour_rows, planner_rows
+from analysis.summaries import (
+    BEHAVIOURS_FILE,
+    PLANNERS_FILE,
+    PROVENANCE_FILE,
+    behaviour_rows,
+    planner_rows,
+)
 from analysis.tables import order_envs, order_humans
 from records.checks import canonical_json, flatten
 
@@ -217,6 +225,8 @@ def summarise(
         collections.append(baseline)
     tables[PLANNERS_FILE] = pd.DataFrame(rows)
     tables[BEHAVIOURS_FILE] = behaviour_rows(collections)
+    # Each swept trial's commit and dirty flag: the summaries keep what the records said.
+    tables[PROVENANCE_FILE] = provenance_frame(curve)
     if base is None:  # a baseline of an earlier summarise would pair with this run
         (summaries / BASELINE_FILE).unlink(missing_ok=True)
     # Exact: the summaries are the report's input, its tests must see the records' values.

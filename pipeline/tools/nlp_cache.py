@@ -140,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     experiment = [f"experiment={args.experiment}"] if args.experiment is not None else []
     try:
+        if args.experiment is not None:
+            experiment_planners(args.experiment)  # names its file when there is none
         problem = overrides_error([*experiment, *args.overrides])
         if problem is not None:  # before any planner is built
             print(problem, file=sys.stderr)

@@ -11,6 +11,7 @@ A run whose folder is not committed (yet) is skipped; one that is must be what i
 from __future__ import annotations
 
 import os
+import subprocess
 from pathlib import Path
 
 import pandas as pd
@@ -213,7 +214,8 @@ def test_committed_impacts_of_the_stress_runs_are_reproduced(run: str, tmp_path:
 def test_committed_summaries_agree_with_themselves(run: str) -> None:
     """A run committed as summaries: every trial's collisions in its per-trial table are the
     collisions the audit recomputed from the sub-steps (impacts.csv, one row per collision), in
-    number and in the unsafe ones; and its label tables name every planner and behaviour."""
+    number and in the unsafe ones; and its label tables name every planner and behaviour (its
+    provenance: the test below)."""
     summaries = _summaries(run)
     trials = pd.read_csv(summaries / "trials.csv")
     impacts = pd.read_csv(summaries / "impacts.csv")
@@ -228,9 +230,36 @@ def test_committed_summaries_agree_with_themselves(run: str) -> None:
     behaviours = pd.read_csv(summaries / "behaviours.csv")
     assert set(trials["planner"]) == set(planners["planner"])
     assert set(trials["human"]) == set(behaviours["human"])
+
+
+@pytest.mark.parametrize(
+    ("run", "table"),
+    [
+        ("stress_pn", "trials.csv"),
+        ("omega_curve", "curve.csv"),
+        ("omega_curve_stress", "curve.csv"),
+    ],
+)
+def test_committed_summaries_name_a_clean_commit_of_main_for_every_trial(
+    run: str, table: str
+) -> None:
+    """A run committed as summaries keeps each swept trial's provenance: every one from a
+    commit that is an ancestor of this checkout's HEAD (on main), on a clean tree."""
+    summaries = RESULTS / run / "summaries"
+    if not (summaries / table).is_file():
+        pytest.skip(f"no committed {run} run")
+    trials = pd.read_csv(summaries / table)
     provenance = pd.read_csv(summaries / "provenance.csv")
+    keys = ["env", "human", "planner", "trial"]
     assert provenance[keys].equals(trials[keys])
-    assert provenance["git_dirty"].eq(False).all(), "a committed trial ran on a dirty tree"
+    assert provenance["git_dirty"].eq(False).all(), f"{run}: a trial ran on a dirty tree"
+    for commit in provenance["git_commit"].unique():
+        done = subprocess.run(
+            ["git", "merge-base", "--is-ancestor", commit, "HEAD"], cwd=REPO, capture_output=True
+        )
+        if done.returncode == 128:  # not a git checkout, or a shallow one without it
+            pytest.skip(f"git cannot tell whether {commit[:8]} is an ancestor of HEAD")
+        assert done.returncode == 0, f"{run}: {commit[:8]} is not on this branch"
 
 
 @pytest.mark.parametrize("curve", ["omega_curve", "omega_curve_stress"])

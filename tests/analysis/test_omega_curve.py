@@ -195,6 +195,9 @@ def test_a_tiny_sweep_through_summaries_and_report(tiny_curve: Path) -> None:
     planners = pd.read_csv(summaries / PLANNERS_FILE).set_index("planner")
     assert planners.loc["casi_10", "omega_max_judged"] == 1.0
     assert planners.loc["ca", "safety"] == "ca"
+    provenance = pd.read_csv(summaries / "provenance.csv")  # the swept trials' own
+    keys = ["env", "human", "planner", "trial"]
+    assert provenance[keys].equals(curve[keys]) and provenance["git_commit"].notna().all()
     assert main(["report", str(summaries), "--out", str(out)]) == 0
     table = pd.read_csv(out / "omega_curve.csv")
     pooled = table.loc[table["env"] == POOLED]
