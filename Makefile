@@ -356,6 +356,10 @@ bench-startup: $(STAMP) ## A single trial's start-up (spawn to trial start) and 
 bench-fresh: $(STAMP) ## make reproduce on a fresh clone with an empty NLP cache, timed in its parts (venv, compile, sweep, compaction, reports; ~20 min)
 	$(PY) -m pipeline.tools.bench_fresh --jobs $(JOBS)
 
+.PHONY: bench-solver
+bench-solver: $(STAMP) ## An experiment: IPOPT against sqpmethod/qpOASES on the 90 bench trials (shadow solves and closed loop; ~3 min)
+	$(PY) -m pipeline.tools.bench_solver
+
 .PHONY: bench-sweep
 bench-sweep: nlp-cache ## A fixed 90-trial sweep on 1 and 2 workers: trials/s, speed-up, overhead share
 	$(PY) -m pipeline.tools.bench_sweep
