@@ -81,13 +81,9 @@ def planner_libraries(
     return out
 
 
-def build(args: argparse.Namespace) -> int:
+def build(planners: Sequence[str], overrides: Sequence[str], jobs: int) -> int:
+    """Compile the libraries of ``planners`` under ``overrides`` that the cache lacks."""
     started = time.perf_counter()
-    overrides = list(args.overrides)
-    planners: tuple[str, ...] = tuple(args.planners)
-    if args.experiment is not None:
-        planners = experiment_planners(args.experiment)
-        overrides = [f"experiment={args.experiment}", *overrides]
     libraries = planner_libraries(overrides, planners)
     if not any(library.available for _, library in libraries):
         print("codegen is off or no C compiler was found: nothing to compile")
@@ -100,14 +96,14 @@ def build(args: argparse.Namespace) -> int:
     directory = libraries[0][1].options.resolved_cache_dir()
     print(
         f"{len(libraries)} NLP libraries in {directory}: {len(libraries) - len(missing)} cached, "
-        f"{len(missing)} to compile, {args.jobs} at a time",
+        f"{len(missing)} to compile, {jobs} at a time",
         flush=True,
     )
 
     def report(label: str, seconds: float | None) -> None:
         print(f"  {label}: {'cached' if seconds is None else f'{seconds:.1f} s'}", flush=True)
 
-    compile_all(missing, args.jobs, report)
+    compile_all(missing, jobs, report)
     failed = [label for label, lib in libraries if not lib.cached]
     wall = time.perf_counter() - started
     print(f"done in {wall:.1f} s" + (f"; not compiled: {', '.join(failed)}" if failed else ""))
@@ -138,15 +134,17 @@ def main(argv: list[str] | None = None) -> int:
         help='config overrides, e.g. \'codegen.flags=["-O1","-ffp-contract=off"]\'',
     )
     args = parser.parse_args(argv)
-    experiment = [f"experiment={args.experiment}"] if args.experiment is not None else []
+    planners: Sequence[str] = args.planners
+    overrides: list[str] = list(args.overrides)
     try:
-        if args.experiment is not None:
-            experiment_planners(args.experiment)  # names its file when there is none
-        problem = overrides_error([*experiment, *args.overrides])
+        if args.experiment is not None:  # names its file when there is none
+            planners = experiment_planners(args.experiment)
+            overrides = [f"experiment={args.experiment}", *overrides]
+        problem = overrides_error(overrides)
         if problem is not None:  # before any planner is built
             print(problem, file=sys.stderr)
             return 2
-        return build(args)
+        return build(planners, overrides, args.jobs)
     except ExperimentError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
