@@ -36,7 +36,6 @@ from hydra.types import RunMode  # noqa: E402
 from omegaconf import DictConfig, OmegaConf  # noqa: E402
 
 import records  # noqa: E402
-from envs2d.files import YamlSyntaxError  # noqa: E402
 from envs2d.validation import ConfigError  # noqa: E402
 from pipeline.campaign import chunks, lock  # noqa: E402
 from pipeline.campaign.runner import (  # noqa: E402
@@ -49,7 +48,11 @@ from pipeline.campaign.runner import (  # noqa: E402
     trial_line,
 )
 from pipeline.loop.context import TrialContext  # noqa: E402
-from pipeline.settings.compose import config_error_line, reuse_mode_probe  # noqa: E402
+from pipeline.settings.compose import (  # noqa: E402
+    CONFIG_REFUSALS,
+    config_error_line,
+    reuse_mode_probe,
+)
 from pipeline.settings.config import (  # noqa: E402
     TrialSettings,
     blame,
@@ -65,14 +68,14 @@ log = logging.getLogger(__name__)
 #: keeps the last initial models (:class:`pipeline.loop.context.TrialContext`).
 WORKER_CONTEXT = TrialContext()
 
-#: Refusals before anything runs: one ``error:`` line and exit status 2, never a traceback.
+#: Refusals before anything runs: one ``error:`` line and exit status 2, never a traceback (the
+#: settings layer's own, and the campaign's).
 REFUSALS: tuple[type[BaseException], ...] = (
-    ConfigError,
+    *CONFIG_REFUSALS,
     lock.ResultsLocked,
     lock.LockRefused,
     OverwriteRefused,
     records.LayoutError,
-    YamlSyntaxError,
 )
 
 
