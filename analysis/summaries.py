@@ -29,7 +29,9 @@ from pathlib import Path
 import pandas as pd
 
 from analysis.collect import Collection, InputError, gather, trials_frame, write_csv
+from analysis.impacts import impact_rows
 from analysis.labels import BEHAVIOURS_FILE, PLANNERS_FILE
+from analysis.report import provenance_frame
 
 #: The per-trial table, the per-collision table and the trials' provenance.
 TRIALS_FILE, IMPACTS_FILE, PROVENANCE_FILE = "trials.csv", "impacts.csv", "provenance.csv"
@@ -90,9 +92,6 @@ def write_summaries(records: Path, out: Path) -> list[Path]:
     InputError
         If ``records`` holds no ok trial.
     """
-    from analysis.impacts import impact_rows
-    from analysis.report import provenance_frame
-
     collection = gather(records, exclude=[records / "report"])
     trials = trials_frame(collection)
     if trials.empty or not (trials["status"] == "ok").any():
