@@ -43,6 +43,7 @@ from pipeline.settings.compose import (  # noqa: E402
     overrides_error,
 )
 from pipeline.settings.config import build_settings  # noqa: E402
+from pipeline.tools.machine import load_average  # noqa: E402
 from pipeline.tools.nlp_cache import planner_libraries  # noqa: E402
 
 #: (environment, behaviour) conditions benchmarked by default: every env and every behaviour.
@@ -210,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
 
     info = environment_info()
     print(f"machine: {info['platform']}, {os.cpu_count()} cores, Python {info['python']}")
-    print(f"load average at the end: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    print(f"load average at the end: {load_average()}")
     wall = time.perf_counter() - started
     n_run = len(measured.trial_walls)
     print(f"trials: {n_run} ({args.trials} per condition x planner), wall {wall:.1f} s")

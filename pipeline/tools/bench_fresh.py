@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import shutil
 import subprocess
 import sys
@@ -40,6 +39,8 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+
+from pipeline.tools.machine import cpu_description, load_average
 
 REPO = Path(__file__).resolve().parents[2]
 #: The timing shell: runs the recipe line with bash and appends one tab-separated log line.
@@ -112,25 +113,6 @@ def write_timing_shell(path: Path) -> Path:
     return path
 
 
-def _machine() -> str:
-    model = platform.processor() or platform.machine()
-    try:
-        for text in Path("/proc/cpuinfo").read_text().splitlines():
-            if text.startswith("model name"):
-                model = text.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
-
-
-def _load() -> str:
-    try:
-        return " ".join(f"{x:.2f}" for x in os.getloadavg())
-    except OSError:
-        return "unknown"
-
-
 def _format(seconds: float) -> str:
     minutes, rest = divmod(seconds, 60)
     return f"{seconds:7.1f} s  ({int(minutes)} min {rest:04.1f} s)"
@@ -142,7 +124,7 @@ def run(jobs: int, warm_cache: Path | None, keep: bool) -> int:
     clone, log, shell = work / "repo", work / "timing.tsv", work / "timing-shell"
     write_timing_shell(shell)
     cache = warm_cache if warm_cache is not None else work / "nlp-cache"
-    print(f"bench-fresh: machine {_machine()}; load average {_load()}")
+    print(f"bench-fresh: machine {cpu_description()}; load average {load_average()}")
     print(f"bench-fresh: cloning {REPO} (HEAD) into {clone}", flush=True)
     subprocess.run(["git", "clone", "-q", str(REPO), str(clone)], check=True)
     head = subprocess.run(
@@ -157,7 +139,7 @@ def run(jobs: int, warm_cache: Path | None, keep: bool) -> int:
     with (work / "make.log").open("w") as out:
         status = subprocess.run(command, cwd=clone, env=env, stdout=out, stderr=subprocess.STDOUT)
     total = time.perf_counter() - began
-    print(f"bench-fresh: make reproduce exited {status.returncode}; load average {_load()}")
+    print(f"bench-fresh: make reproduce exited {status.returncode}; load average {load_average()}")
     lines = read_log(log) if log.is_file() else []
     for name, seconds in parts(lines).items():
         print(f"  {name:<11}{_format(seconds)}")

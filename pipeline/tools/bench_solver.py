@@ -47,6 +47,7 @@ from pipeline.loop.trial import run_trial  # noqa: E402
 from pipeline.method import planner as planner_module  # noqa: E402
 from pipeline.settings.compose import PLANNERS, compose_settings  # noqa: E402
 from pipeline.settings.config import build_settings  # noqa: E402
+from pipeline.tools.machine import load_average  # noqa: E402
 
 #: The bench grid (conf/experiment/bench.yaml).
 ENVS = ("env1", "env2", "env3", "env4", "env5")
@@ -249,7 +250,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     print(solve_table(closed_rows).round(3).to_string())
     print("\n#Itr, paired by trial (closed loop against IPOPT):")
     print(itr_table(reference, closed).round(3).to_string())
-    print(f"load average at the end: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
+    print(f"load average at the end: {load_average()}")
     return 0
 
 

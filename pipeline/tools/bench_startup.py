@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import records
+from pipeline.tools.machine import load_average
 
 #: The README's single trial.
 TRIAL = ("env=env1", "human=indep", "planner=casi_06", "trial=0")
@@ -108,10 +109,6 @@ def report(runs: Sequence[StartupMeasurement], load: Sequence[str]) -> list[str]
     ]
 
 
-def _load() -> str:
-    return ", ".join(f"{x:.2f}" for x in os.getloadavg())
-
-
 def main(argv: list[str] | None = None) -> None:
     """``python -m pipeline.tools.bench_startup [--runs N] [OVERRIDES...]``."""
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -120,12 +117,12 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     if args.runs < 1:
         parser.error(f"--runs: expected an integer >= 1 (got {args.runs})")
-    before = _load()
+    before = load_average(separator=", ")
     runs = []
     with tempfile.TemporaryDirectory(prefix="bench_startup_") as tmp:
         for i in range(args.runs):
             runs.append(run_once(Path(tmp) / f"run_{i}", args.overrides))
-    print("\n".join(report(runs, [before, _load()])), flush=True)
+    print("\n".join(report(runs, [before, load_average(separator=", ")])), flush=True)
 
 
 if __name__ == "__main__":

@@ -44,6 +44,7 @@ import numpy as np
 
 import records
 from pipeline.campaign.provenance import environment_info
+from pipeline.tools.machine import load_average
 
 EXPERIMENT = "bench"
 REPO = Path(__file__).resolve().parents[2]
@@ -290,10 +291,6 @@ def _children_cpu() -> float:
     return usage.ru_utime + usage.ru_stime
 
 
-def _load(values: tuple[float, float, float]) -> str:
-    return " ".join(f"{v:.2f}" for v in values)
-
-
 def report(m: SweepMeasurement) -> str:
     """The figures of one benchmark sweep, one line each."""
     walls = np.asarray(m.trial_walls)
@@ -307,7 +304,8 @@ def report(m: SweepMeasurement) -> str:
             f"p{PERCENTILE:.0f} {np.percentile(walls, PERCENTILE):.3f} max {walls.max():.3f}",
             f"  peak resident memory: main process {m.peak_main_mib:.0f} MiB, "
             f"largest worker {m.peak_worker_mib:.0f} MiB",
-            f"  load average before {_load(m.load_before)}, after {_load(m.load_after)}",
+            f"  load average before {load_average(m.load_before)}, "
+            f"after {load_average(m.load_after)}",
         ]
     )
 

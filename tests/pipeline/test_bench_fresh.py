@@ -5,6 +5,7 @@ top-level lines (a sub-make's lines are inside the line that ran it)."""
 from __future__ import annotations
 
 import os
+import platform
 import shutil
 import subprocess
 from pathlib import Path
@@ -61,3 +62,13 @@ def test_a_failing_line_keeps_its_status(tmp_path: Path) -> None:
     assert status != 0
     assert [line.status for line in lines] == [3]
     assert part_of(lines[0].command) == "other"
+
+
+def test_the_benchmarks_load_average_and_cpu_lines() -> None:
+    """pipeline.tools.machine: what every benchmark prints about its machine."""
+    from pipeline.tools.machine import cpu_description, load_average
+
+    assert load_average((1.0, 0.5, 0.25)) == "1.00 0.50 0.25"
+    assert load_average((1.0, 0.5, 0.25), separator=", ") == "1.00, 0.50, 0.25"
+    assert len(load_average().split()) == 3
+    assert cpu_description().endswith(f"{os.cpu_count()} cores, Python {platform.python_version()}")
