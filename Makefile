@@ -353,7 +353,7 @@ bench-startup: $(STAMP) ## A single trial's start-up (spawn to trial start) and 
 	$(PY) -m pipeline.tools.bench_startup
 
 .PHONY: bench-fresh
-bench-fresh: $(STAMP) ## make reproduce on a fresh clone with an empty NLP cache, timed in its parts (venv, compile, sweep, compaction, reports; ~20 min)
+bench-fresh: $(STAMP) ## make reproduce on a fresh clone with an empty NLP cache, timed in its parts (venv, compile, sweep, compaction, reports; 12 min on 2 cores)
 	$(PY) -m pipeline.tools.bench_fresh --jobs $(JOBS)
 
 .PHONY: bench-solver
