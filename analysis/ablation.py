@@ -50,6 +50,7 @@ import pandas as pd
 from analysis.claims import evaluate_claims
 from analysis.collect import InputError, gather, gather_cell, trials_frame, write_csv
 from analysis.compare import POOLED, compare_runs, load_run, shared_metrics
+from analysis.figure_files import write_figure
 from analysis.human_motion import obstacle_area
 from analysis.stats import pooled_tests
 from analysis.tables import human_label, order_planners, planner_label
@@ -290,7 +291,7 @@ def _figure(attribution: pd.DataFrame, names: Sequence[str], path: Path) -> Path
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
     fig.tight_layout(rect=(0.0, 0.06, 1.0, 1.0))
-    fig.savefig(path, dpi=110)
+    write_figure(fig, [path], dpi=110)  # drawn only in a check's rebuild
     plt.close(fig)
     return path
 
@@ -419,7 +420,7 @@ def paths_figure(
     )
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    write_figure(fig, [path], dpi=110)  # drawn only in a check's rebuild
     plt.close(fig)
     return path
 

@@ -10,8 +10,10 @@ with ``python -m analysis``, using the options recorded in the committed report'
   the text between numbers exactly, every number within the relative tolerance
   :data:`REL_TOL` (or the absolute :data:`ABS_TOL`); for a differing file it reports the first
   differing lines;
-* every figure (``.png``, ``.pdf``) only for existing and being non-empty in both (matplotlib's
-  output may vary between versions and machines, so figures are regenerated but not compared);
+* every figure (``.png``, ``.pdf``) only for existing in both and being non-empty in the
+  committed report (matplotlib's output may vary between versions and machines, so figures are
+  not compared): the rebuild draws each figure once and writes no image
+  (:mod:`analysis.figure_files`), except with ``--update``, which copies them;
 * the file lists: a file the rebuild writes but the committed report lacks, or the reverse.
 
 Why a tolerance: numpy (and OpenBLAS) choose their kernels by the CPU's features, so another
@@ -56,6 +58,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
+from analysis.figure_files import drawing_only
 from analysis.run_files import MACHINE_FILE, RUN_FILE
 
 TEXT_SUFFIXES = frozenset({".csv", ".md", ".tex", ".txt", ".json"})
@@ -207,7 +210,7 @@ def _files(root: Path) -> dict[str, Path]:
 
 
 def compare_reports(
-    committed: Path, rebuilt: Path, max_lines: int = MAX_LINES
+    committed: Path, rebuilt: Path, max_lines: int = MAX_LINES, drawn: bool = False
 ) -> tuple[list[FileDifference], list[str], list[str], list[str]]:
     """Compare a committed report directory with a rebuilt one (module docstring).
 
@@ -217,6 +220,9 @@ def compare_reports(
         The two report directories.
     max_lines
         Differing lines kept per file.
+    drawn
+        The rebuild drew its figures only (:mod:`analysis.figure_files`): its figure files are
+        empty stand-ins, and only the committed ones must not be.
 
     Returns
     -------
@@ -241,7 +247,8 @@ def compare_reports(
             continue
         if suffix in FIGURE_SUFFIXES:
             figures.append(name)
-            for label, path in (("committed", old[name]), ("rebuilt", new[name])):
+            sides = [("committed", old[name])] + ([] if drawn else [("rebuilt", new[name])])
+            for label, path in sides:
                 if path.stat().st_size == 0:
                     differences.append(FileDifference(name, f"the {label} figure is empty"))
             continue
@@ -368,8 +375,12 @@ def _rebuild(
         raise FileNotFoundError(f"{report} is not a directory")
     with tempfile.TemporaryDirectory(prefix="check_report_") as tmp:
         out = Path(tmp) / "report"
-        status = build(out)
-        differences, compared, figures, tolerated = compare_reports(report, out, max_lines)
+        # Figures are not compared: the rebuild only draws them, unless they are to be copied.
+        with contextlib.nullcontext() if update else drawing_only():
+            status = build(out)
+        differences, compared, figures, tolerated = compare_reports(
+            report, out, max_lines, drawn=not update
+        )
         updated = update_report(report, out, differences) if update else []
     return ReportCheck(
         records=records,
@@ -576,7 +587,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if result.ok:
         print(
             f"{result.report} is reproduced from {source}: {len(result.compared)} text "
-            f"files identical{tolerated}, {len(result.figures)} figures regenerated (not "
+            f"files identical{tolerated}, {len(result.figures)} figures drawn (not "
             f"compared byte-wise); nothing written{took}"
         )
         return EXIT_OK

@@ -24,6 +24,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
 
 from analysis.collect import Collection, mean_and_se
+from analysis.figure_files import write_figure
 from analysis.records import LoadedRecord, TrialKey, config_value
 from analysis.tables import human_label, order_envs, order_humans, planner_label
 
@@ -69,7 +70,8 @@ def planner_colour(planner: str, index: int) -> str:
 
 
 def save_figure(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
-    """Save ``fig`` as ``stem.png`` and ``stem.pdf`` and close it.
+    """Save ``fig`` as ``stem.png`` and ``stem.pdf`` (drawn only inside
+    :func:`analysis.figure_files.drawing_only`) and close it.
 
     Parameters
     ----------
@@ -87,10 +89,7 @@ def save_figure(fig: Figure, out_dir: Path, stem: str) -> list[Path]:
     """
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = [out_dir / f"{stem}.png", out_dir / f"{stem}.pdf"]
-    for path in paths:
-        # No creation date in the PDF: the same figure gives the same bytes on every rebuild.
-        metadata = {"CreationDate": None} if path.suffix == ".pdf" else None
-        fig.savefig(path, dpi=DPI, bbox_inches="tight", metadata=metadata)
+    write_figure(fig, paths, dpi=DPI, bbox_inches="tight")  # drawn only in a check's rebuild
     plt.close(fig)
     return paths
 

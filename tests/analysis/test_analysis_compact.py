@@ -263,6 +263,9 @@ def test_check_writes_nothing_and_update_replaces_only_what_differs(
     assert "table2.csv" in result.updated and "trials.csv" not in result.updated
     assert table.read_text() == original
     assert trials.stat().st_mtime_ns == trials_mtime
+    # the check's rebuild only draws its figures; the update's copies them, real images
+    assert "fig6_itr.png" in result.updated
+    assert (report / "fig6_itr.png").read_bytes().startswith(b"\x89PNG")
     again = check_report(compacted, report, update=True)
     assert again.ok and again.updated == ()
 

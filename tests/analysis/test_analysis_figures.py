@@ -12,7 +12,7 @@ import pytest
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
-from analysis import figures
+from analysis import figure_files, figures
 from analysis.collect import gather
 from analysis.figures import (
     choose_snapshot,
@@ -180,3 +180,47 @@ def test_fig4_explains_its_titles_and_its_squares(sweep: synthetic.Sweep) -> Non
     assert fig._suptitle is not None and "predicted human-position ellipsoid" in (
         fig._suptitle.get_text()
     )
+
+
+class _DrawFails(Exception):
+    """Raised by an artist's draw: proves that a figure was drawn."""
+
+
+def _figure_whose_draw_fails() -> Figure:
+    fig = Figure()
+    ax = fig.add_subplot()
+    line = Line2D([0, 1], [0, 1])
+
+    def draw(renderer: Any) -> None:
+        raise _DrawFails
+
+    line.draw = draw  # type: ignore[method-assign]
+    ax.add_line(line)
+    return fig
+
+
+def test_a_figure_drawn_only_is_drawn_once_and_leaves_empty_files(tmp_path: Path) -> None:
+    # analysis.figure_files: a check's rebuild draws every figure (an artist that fails to
+    # draw still fails it) and encodes none; outside it the files are real PNG and PDF.
+    with figure_files.drawing_only():
+        assert figure_files.drawn_only()
+        with pytest.raises(_DrawFails):
+            figures.save_figure(_figure_whose_draw_fails(), tmp_path / "drawn", "broken")
+        fig = Figure()
+        fig.add_subplot().plot([0, 1], [1, 0])
+        paths = figures.save_figure(fig, tmp_path / "drawn", "fine")
+    assert [p.name for p in paths] == ["fine.png", "fine.pdf"]
+    assert [p.stat().st_size for p in paths] == [0, 0]
+    assert not figure_files.drawn_only()
+    fig = Figure()
+    fig.add_subplot().plot([0, 1], [1, 0])
+    png, pdf = figures.save_figure(fig, tmp_path / "written", "fine")
+    assert png.read_bytes().startswith(b"\x89PNG") and pdf.read_bytes().startswith(b"%PDF")
+
+
+def test_drawing_only_restores_the_mode_it_found(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv(figure_files.FIGURES_ENV, "written")
+    with figure_files.drawing_only():
+        assert figure_files.drawn_only()
+    assert figure_files.drawn_only() is False
+    assert figure_files.os.environ[figure_files.FIGURES_ENV] == "written"
