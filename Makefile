@@ -58,9 +58,12 @@ format: $(STAMP) ## Apply ruff's formatter and safe fixes
 TEST_JOBS ?= $(shell echo $$(( $(JOBS) + 1 )))
 PYTEST_JOBS = $(if $(filter 1,$(TEST_JOBS)),,-n $(TEST_JOBS))
 
+# The suite starts some 150 interpreters (sweeps, checks, readers), each importing most of the
+# project's modules: with PYTHONDONTWRITEBYTECODE set (as on the project's machine), each one
+# compiled them from source again. Bytecode caches go to __pycache__/ (ignored by git).
 .PHONY: test
 test: lint ## Lint, type-check and run the test suite (what CI runs)
-	$(PY) -m pytest -m "not slow" $(PYTEST_JOBS)
+	PYTHONDONTWRITEBYTECODE= $(PY) -m pytest -m "not slow" $(PYTEST_JOBS)
 
 .PHONY: test-slow
 test-slow: $(STAMP) ## The long checks (pytest -m slow)
