@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import functools
 import math
 import re
 import types
@@ -267,12 +268,11 @@ class _Reader:
             return self.free_mapping(value, key)
         raise TypeError(f"unsupported field annotation {annotation!r} at {key}")
 
-    def dataclass(self, cls: type[Any], mapping: Any, key: str) -> Any:
+    def dataclass(self, cls: type, mapping: Any, key: str) -> Any:
         """Build ``cls`` from ``mapping`` (:func:`read_dataclass`)."""
         if not isinstance(mapping, Mapping):
             raise self.fail(key, mapping, "expected a mapping")
-        hints = typing.get_type_hints(cls)
-        fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+        hints, fields = _init_fields(cls)
         for name in mapping:
             if name not in fields:
                 raise self.fail(f"{key}.{name}", mapping[name], unknown_key_reason(name, fields))
@@ -299,6 +299,19 @@ class _Reader:
             reason = re.sub(r",? got .*$", "", message[len(field_name) :].strip())
             return self.fail(f"{key}.{field_name}", mapping[field_name], reason or message)
         return self.fail(key, dict(mapping), message)
+
+
+@functools.cache
+def _init_fields(
+    cls: type,
+) -> tuple[Mapping[str, Any], Mapping[str, dataclasses.Field[Any]]]:
+    """The resolved annotations of ``cls`` and its ``__init__`` fields by name, once per class:
+    ``typing.get_type_hints`` evaluates every annotation string again on each call, half of
+    building a trial's settings (some 14 dataclasses a trial, in the pre-flight and again in
+    the worker)."""
+    hints = types.MappingProxyType(typing.get_type_hints(cls))
+    fields = types.MappingProxyType({f.name: f for f in dataclasses.fields(cls) if f.init})
+    return hints, fields
 
 
 def read_dataclass(
