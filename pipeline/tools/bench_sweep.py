@@ -45,6 +45,7 @@ import numpy as np
 import records
 from pipeline.campaign.provenance import environment_info
 from pipeline.tools.machine import load_average
+from pipeline.tools.sweep_time import read_sweep, report_lines
 
 EXPERIMENT = "bench"
 REPO = Path(__file__).resolve().parents[2]
@@ -93,6 +94,8 @@ class SweepMeasurement:
     load_after: tuple[float, float, float]
     results: tuple[dict[str, Any], ...] = ()
     """Per ok record: its key and the :data:`RESULT_COLUMNS` values."""
+    division: tuple[str, ...] = ()
+    """Where the sweep's worker time went (:mod:`pipeline.tools.sweep_time`), line by line."""
 
     @property
     def trials_per_s(self) -> float:
@@ -212,6 +215,7 @@ def run_sweep(results_dir: Path, workers: int, extra: Sequence[str] = ()) -> Swe
         load_before=load_before,
         load_after=os.getloadavg(),
         results=tuple(_result_row(r) for r in ok),
+        division=tuple(report_lines(read_sweep(results_dir))),
     )
 
 
@@ -306,6 +310,8 @@ def report(m: SweepMeasurement) -> str:
             f"largest worker {m.peak_worker_mib:.0f} MiB",
             f"  load average before {load_average(m.load_before)}, "
             f"after {load_average(m.load_after)}",
+            "  the sweep's own wall time (its summary), divided:",
+            *(f"  {line}" for line in m.division),
         ]
     )
 
