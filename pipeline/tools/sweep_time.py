@@ -194,7 +194,8 @@ def report_lines(t: SweepTime) -> list[str]:
 
     jobs = f"; {t.n_jobs} jobs" if t.n_jobs is not None else ""
     return [
-        f"{t.experiment}: {t.n_trials} trials on {t.workers} workers in {t.wall_s:.1f} s "
+        f"{t.experiment}: {t.n_trials} trials on {t.workers} worker{'s' * (t.workers != 1)} "
+        f"in {t.wall_s:.1f} s "
         f"({t.worker_s:.1f} worker-s); outside the trials {t.overhead_share:.1%}",
         row("inside the trials", t.trials_s),
         row("before each worker's first trial", t.lead_s, " (pre-flight, workers' start)"),
