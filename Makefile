@@ -21,20 +21,19 @@ export MPLBACKEND := Agg
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-14s\033[0m %s\n", $$1, $$2}'
 
-# Each step says what it does (silently with --quiet). --no-compile: pip would byte-compile
-# every module of every package (scipy, matplotlib, pandas, ray...), 31 of the 45 s the pinned
-# set took from pip's cache; Python compiles the modules a command imports on first use
-# instead (docs/performance.md). The editable install filters one setuptools notice by its
-# text: for a flat layout it warns that folders named like a package may shadow it, which is
-# this repository's layout on purpose (the commands run from its root).
+# Each step says what it does (the pinned set takes about 45 s to install from pip's cache,
+# most of it pip byte-compiling the packages; silently with --quiet). The editable install
+# filters one setuptools notice by its text: for a flat layout it warns that folders named like
+# a package may shadow it, which is this repository's layout on purpose (the commands run from
+# its root).
 $(STAMP): requirements.lock pyproject.toml
 	@test -x $(PY) || { echo "make venv: creating $(VENV) with $(PYTHON)"; $(PYTHON) -m venv $(VENV); }
 	@echo "make venv: upgrading pip"
 	@$(PY) -m pip install --quiet --upgrade pip
-	@echo "make venv: installing the pinned set of requirements.lock (15 s from pip's cache)"
-	@$(PY) -m pip install --quiet --no-compile -r requirements.lock
+	@echo "make venv: installing the pinned set of requirements.lock (about 45 s from pip's cache)"
+	@$(PY) -m pip install --quiet -r requirements.lock
 	@echo "make venv: installing this project in editable mode"
-	@PYTHONWARNINGS="ignore:Editable installation" $(PY) -m pip install --quiet --no-compile --no-deps -e .
+	@PYTHONWARNINGS="ignore:Editable installation" $(PY) -m pip install --quiet --no-deps -e .
 	@touch $(STAMP)
 	@echo "make venv: $(VENV) is ready ($(PY))"
 
