@@ -15,7 +15,7 @@ import pytest
 
 from analysis.__main__ import main
 from analysis.claims import planner_roles
-from analysis.impacts import impact_rows
+from analysis.impacts import COLUMNS, impact_rows
 from analysis.tables import order_planners, planner_label
 from analysis.variants import NOMINAL_COVERAGE
 from analysis.variants import main as variants_main
@@ -150,6 +150,8 @@ def test_impacts_are_taken_at_the_worst_instant(tmp_path: Path) -> None:
     and the planted speeds at the worst sub-step."""
     sweep = synthetic.write_sweep(tmp_path / "sweep", synthetic.all_keys(envs=("env1",)))
     rows = impact_rows(sweep.root)
+    # what read_impact_rows requires of a summary is what the rows are (analysis.impacts.COLUMNS)
+    assert tuple(rows.columns) == COLUMNS
     planted = {(k[1], k[2], k[3], step): omega for (k, step), omega in sweep.omegas.items()}
     assert len(rows) == len(planted)
     for row in rows.itertuples():
