@@ -33,7 +33,6 @@ from dataclasses import dataclass, field  # noqa: E402
 import numpy as np  # noqa: E402
 
 from pipeline.campaign.progress import progress_text  # noqa: E402
-from pipeline.campaign.provenance import environment_info  # noqa: E402
 from pipeline.loop.context import TrialContext  # noqa: E402
 from pipeline.loop.trial import TrialOutcome, run_trial  # noqa: E402
 from pipeline.method.codegen import FunctionLibrary, compile_all  # noqa: E402
@@ -43,7 +42,7 @@ from pipeline.settings.compose import (  # noqa: E402
     overrides_error,
 )
 from pipeline.settings.config import build_settings  # noqa: E402
-from pipeline.tools.machine import load_average  # noqa: E402
+from pipeline.tools.machine import load_average, platform_description  # noqa: E402
 from pipeline.tools.nlp_cache import planner_libraries  # noqa: E402
 
 #: (environment, behaviour) conditions benchmarked by default: every env and every behaviour.
@@ -209,8 +208,7 @@ def main(argv: list[str] | None = None) -> int:
     context = TrialContext()  # the planners and initial models of every trial of the benchmark
     measured = run_trials(args.trials, args.overrides, context, started)
 
-    info = environment_info()
-    print(f"machine: {info['platform']}, {os.cpu_count()} cores, Python {info['python']}")
+    print(f"machine: {platform_description()}")
     print(f"load average at the end: {load_average()}")
     wall = time.perf_counter() - started
     n_run = len(measured.trial_walls)

@@ -43,8 +43,7 @@ from typing import Any
 import numpy as np
 
 import records
-from pipeline.campaign.provenance import environment_info
-from pipeline.tools.machine import load_average
+from pipeline.tools.machine import load_average, platform_description
 from pipeline.tools.sweep_time import read_sweep, report_lines
 
 EXPERIMENT = "bench"
@@ -338,8 +337,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.keep is not None and args.keep.exists():
         parser.error(f"--keep {args.keep}: exists already; name a new folder")
     root = args.keep or Path(tempfile.mkdtemp(prefix="casi-bench-sweep-"))
-    info = environment_info()
-    print(f"machine: {info['platform']}, {os.cpu_count()} cores, Python {info['python']}")
+    print(f"machine: {platform_description()}")
     measured = []
     try:
         for workers in args.workers:

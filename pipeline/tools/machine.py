@@ -1,4 +1,5 @@
-"""What every benchmark prints about the machine it measured on: its load average, its CPU."""
+"""What every benchmark prints about the machine it measured on: its load average, its CPU,
+its platform."""
 
 from __future__ import annotations
 
@@ -6,6 +7,8 @@ import os
 import platform
 from collections.abc import Sequence
 from pathlib import Path
+
+from pipeline.campaign.provenance import environment_info
 
 
 def load_average(values: Sequence[float] | None = None, separator: str = " ") -> str:
@@ -30,3 +33,10 @@ def cpu_description() -> str:
     except OSError:
         pass
     return f"{model}, {os.cpu_count()} cores, Python {platform.python_version()}"
+
+
+def platform_description() -> str:
+    """``<platform>, <n> cores, Python <version>``, the platform and Python as a record's
+    provenance names them (:func:`pipeline.campaign.provenance.environment_info`)."""
+    info = environment_info()
+    return f"{info['platform']}, {os.cpu_count()} cores, Python {info['python']}"

@@ -66,9 +66,11 @@ def test_a_failing_line_keeps_its_status(tmp_path: Path) -> None:
 
 def test_the_benchmarks_load_average_and_cpu_lines() -> None:
     """pipeline.tools.machine: what every benchmark prints about its machine."""
-    from pipeline.tools.machine import cpu_description, load_average
+    from pipeline.tools.machine import cpu_description, load_average, platform_description
 
     assert load_average((1.0, 0.5, 0.25)) == "1.00 0.50 0.25"
     assert load_average((1.0, 0.5, 0.25), separator=", ") == "1.00, 0.50, 0.25"
     assert len(load_average().split()) == 3
     assert cpu_description().endswith(f"{os.cpu_count()} cores, Python {platform.python_version()}")
+    expected = f"{platform.platform()}, {os.cpu_count()} cores, Python {platform.python_version()}"
+    assert platform_description() == expected
