@@ -14,6 +14,11 @@ export OMP_NUM_THREADS := 1
 export OPENBLAS_NUM_THREADS := 1
 export MKL_NUM_THREADS := 1
 export MPLBACKEND := Agg
+# Bytecode is cached (in __pycache__/, ignored by git), whatever the shell says: the venv is
+# installed without pip's byte-compile (below), so a module is compiled once, on its first
+# import, and only if some command imports it. With PYTHONDONTWRITEBYTECODE=1 (the project's
+# machine sets it) every process would compile its imports from source again.
+export PYTHONDONTWRITEBYTECODE :=
 
 .DEFAULT_GOAL := help
 
@@ -21,19 +26,27 @@ export MPLBACKEND := Agg
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-14s\033[0m %s\n", $$1, $$2}'
 
-# Each step says what it does (the pinned set takes about 45 s to install from pip's cache,
-# most of it pip byte-compiling the packages; silently with --quiet). The editable install
-# filters one setuptools notice by its text: for a flat layout it warns that folders named like
-# a package may shadow it, which is this repository's layout on purpose (the commands run from
-# its root).
+# Each step says what it does (silently with --quiet). --no-compile: pip's byte-compile of
+# every module of every package (ray, scipy, pandas...) was 31 of the 45 s the pinned set took
+# from pip's cache, for modules most commands never import; the last step compiles those the
+# commands do import, once (docs/performance.md, "The venv"). The editable install filters one
+# setuptools notice by its text: for a flat layout it warns that folders named like a package
+# may shadow it, which is this repository's layout on purpose (the commands run from its root).
+# What the sweep, a trial, the analysis and its checks import (the rest compiles on first use).
+WARM_IMPORTS := import pipeline.run, pipeline.loop.trial, pipeline.campaign.runner, \
+  hydra_plugins.casi_sweeper.sweeper, hydra_plugins.hydra_joblib_launcher.joblib_launcher, \
+  analysis.__main__, analysis.check_report, scipy.stats, scipy.interpolate, pymunk, casadi, \
+  matplotlib.pyplot, matplotlib.backends.backend_agg, matplotlib.backends.backend_pdf
 $(STAMP): requirements.lock pyproject.toml
 	@test -x $(PY) || { echo "make venv: creating $(VENV) with $(PYTHON)"; $(PYTHON) -m venv $(VENV); }
 	@echo "make venv: upgrading pip"
 	@$(PY) -m pip install --quiet --upgrade pip
-	@echo "make venv: installing the pinned set of requirements.lock (about 45 s from pip's cache)"
-	@$(PY) -m pip install --quiet -r requirements.lock
+	@echo "make venv: installing the pinned set of requirements.lock (about 15 s from pip's cache)"
+	@$(PY) -m pip install --quiet --no-compile -r requirements.lock
 	@echo "make venv: installing this project in editable mode"
-	@PYTHONWARNINGS="ignore:Editable installation" $(PY) -m pip install --quiet --no-deps -e .
+	@PYTHONWARNINGS="ignore:Editable installation" $(PY) -m pip install --quiet --no-compile --no-deps -e .
+	@echo "make venv: compiling the modules the commands import (about 8 s)"
+	@$(PY) -c "$(WARM_IMPORTS)"
 	@touch $(STAMP)
 	@echo "make venv: $(VENV) is ready ($(PY))"
 
@@ -57,12 +70,9 @@ format: $(STAMP) ## Apply ruff's formatter and safe fixes
 TEST_JOBS ?= $(shell echo $$(( $(JOBS) + 1 )))
 PYTEST_JOBS = $(if $(filter 1,$(TEST_JOBS)),,-n $(TEST_JOBS))
 
-# The suite starts some 150 interpreters (sweeps, checks, readers), each importing most of the
-# project's modules: with PYTHONDONTWRITEBYTECODE set (as on the project's machine), each one
-# compiled them from source again. Bytecode caches go to __pycache__/ (ignored by git).
 .PHONY: test
 test: lint ## Lint, type-check and run the test suite (what CI runs)
-	PYTHONDONTWRITEBYTECODE= $(PY) -m pytest -m "not slow" $(PYTEST_JOBS)
+	$(PY) -m pytest -m "not slow" $(PYTEST_JOBS)
 
 .PHONY: test-slow
 test-slow: $(STAMP) ## The long checks (pytest -m slow)

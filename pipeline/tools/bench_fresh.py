@@ -56,7 +56,7 @@ exit $status
 """
 #: The parts of a reproduce, each with the substrings that name its recipe lines (first match).
 PARTS: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("venv", ("-m venv", "pip install", "touch .venv", "make venv", "test -x")),
+    ("venv", ("-m venv", "pip install", "touch .venv", "make venv", "test -x", '-c "import ')),
     ("compile", ("pipeline.tools.nlp_cache",)),
     ("sweep", ("pipeline.run",)),
     ("compaction", ("analysis.compact",)),

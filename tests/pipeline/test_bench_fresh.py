@@ -74,3 +74,20 @@ def test_the_benchmarks_load_average_and_cpu_lines() -> None:
     assert cpu_description().endswith(f"{os.cpu_count()} cores, Python {platform.python_version()}")
     expected = f"{platform.platform()}, {os.cpu_count()} cores, Python {platform.python_version()}"
     assert platform_description() == expected
+
+
+def test_every_line_of_the_real_venv_recipe_is_counted_as_venv() -> None:
+    """``make venv``'s own lines (printed by ``make -n -B``, which runs none of them) all land in
+    the "venv" part: its bytecode warm-up imports ``pipeline.run``, which names the sweep."""
+    repo = Path(__file__).resolve().parents[2]
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MAKE")}
+    printed = subprocess.run(
+        ["make", "-n", "-B", ".venv/.installed"],
+        cwd=repo,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.splitlines()
+    assert any("pipeline.run" in line for line in printed)  # the line this test is about
+    assert {line: part_of(line) for line in printed} == {line: "venv" for line in printed}
