@@ -67,8 +67,10 @@ format: $(STAMP) ## Apply ruff's formatter and safe fixes
 
 # The suite runs on pytest-xdist workers, one more than the cores: many tests wait on the
 # sweeps they start, so a third worker fills the idle core (TEST_JOBS=1: in this process).
+# --dist worksteal: a worker that runs out of tests takes queued ones from the others, so the
+# suite does not end on one worker finishing the long tests it was dealt at the start.
 TEST_JOBS ?= $(shell echo $$(( $(JOBS) + 1 )))
-PYTEST_JOBS = $(if $(filter 1,$(TEST_JOBS)),,-n $(TEST_JOBS))
+PYTEST_JOBS = $(if $(filter 1,$(TEST_JOBS)),,-n $(TEST_JOBS) --dist worksteal)
 
 .PHONY: test
 test: lint ## Lint, type-check and run the test suite (what CI runs)
