@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TextIO
 
-from analysis.figure_files import drawing_only
+from analysis.figure_files import drawing_only, encoding
 from analysis.run_files import MACHINE_FILE, RUN_FILE
 
 TEXT_SUFFIXES = frozenset({".csv", ".md", ".tex", ".txt", ".json"})
@@ -376,7 +376,7 @@ def _rebuild(
     with tempfile.TemporaryDirectory(prefix="check_report_") as tmp:
         out = Path(tmp) / "report"
         # Figures are not compared: the rebuild only draws them, unless they are to be copied.
-        with contextlib.nullcontext() if update else drawing_only():
+        with encoding() if update else drawing_only():
             status = build(out)
         differences, compared, figures, tolerated = compare_reports(
             report, out, max_lines, drawn=not update

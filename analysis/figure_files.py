@@ -35,8 +35,25 @@ def drawn_only() -> bool:
 @contextlib.contextmanager
 def drawing_only() -> Iterator[None]:
     """Draw figures only while the block runs, here and in the subprocesses it starts."""
+    with _mode(DRAWN):
+        yield
+
+
+@contextlib.contextmanager
+def encoding() -> Iterator[None]:
+    """Save real figure files while the block runs, whatever the environment says (an update of
+    a report copies its figures; the test suite draws only unless a test asks for files)."""
+    with _mode(None):
+        yield
+
+
+@contextlib.contextmanager
+def _mode(value: str | None) -> Iterator[None]:
     previous = os.environ.get(FIGURES_ENV)
-    os.environ[FIGURES_ENV] = DRAWN
+    if value is None:
+        os.environ.pop(FIGURES_ENV, None)
+    else:
+        os.environ[FIGURES_ENV] = value
     try:
         yield
     finally:

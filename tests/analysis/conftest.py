@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from analysis.__main__ import main
+from analysis.figure_files import encoding
 from tests.analysis import synthetic
 
 
@@ -27,7 +28,9 @@ def sweep(sweep_template: synthetic.Sweep, tmp_path: Path) -> synthetic.Sweep:
 
 @pytest.fixture(scope="session")
 def analysed(sweep_template: synthetic.Sweep, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Report directory of `python -m analysis` run on the complete sweep (exit status 0)."""
+    """Report directory of `python -m analysis` run on the complete sweep (exit status 0), its
+    figures saved as real files."""
     out = tmp_path_factory.mktemp("report")
-    assert main([str(sweep_template.root), "--out", str(out)]) == 0
+    with encoding():
+        assert main([str(sweep_template.root), "--out", str(out)]) == 0
     return out

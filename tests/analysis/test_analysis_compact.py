@@ -7,6 +7,7 @@ what its records produce.
 
 from __future__ import annotations
 
+import contextlib
 import gzip
 import json
 import os
@@ -25,6 +26,7 @@ from analysis.__main__ import main as analysis_main
 from analysis.check_report import REL_TOL, check_report, compare_text, writer_command
 from analysis.check_report import main as check_main
 from analysis.collect import InputError, gather, gather_cell, trials_frame
+from analysis.figure_files import encoding
 from analysis.records import CONTACT_MARGIN, RecordError
 from tests.analysis import synthetic
 
@@ -45,9 +47,10 @@ def compacted(sweep_template: synthetic.Sweep, tmp_path_factory: pytest.TempPath
 
 @pytest.fixture(scope="session")
 def analysed_compact(compacted: Path, tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """Report directory of `python -m analysis` on the compact copy."""
+    """Report directory of `python -m analysis` on the compact copy, its figures real files."""
     out = tmp_path_factory.mktemp("report_compact")
-    assert analysis_main([str(compacted), "--out", str(out)]) == 0
+    with encoding():
+        assert analysis_main([str(compacted), "--out", str(out)]) == 0
     return out
 
 
@@ -330,7 +333,9 @@ def test_smoke_run_raw_and_compact_identical(tmp_path: Path) -> None:
     reports = {}
     for label, root in (("raw", raw), ("compact", small)):
         reports[label] = tmp_path / f"report_{label}"
-        assert analysis_main([str(root), "--out", str(reports[label])]) == 0
+        # the raw report is checked below like a committed one, whose figures must be files
+        with encoding() if label == "raw" else contextlib.nullcontext():
+            assert analysis_main([str(root), "--out", str(reports[label])]) == 0
     a, b = _text_files(reports["raw"]), _text_files(reports["compact"])
     assert a == b
     assert check_report(small, reports["raw"]).ok

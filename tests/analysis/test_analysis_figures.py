@@ -202,25 +202,33 @@ def _figure_whose_draw_fails() -> Figure:
 def test_a_figure_drawn_only_is_drawn_once_and_leaves_empty_files(tmp_path: Path) -> None:
     # analysis.figure_files: a check's rebuild draws every figure (an artist that fails to
     # draw still fails it) and encodes none; outside it the files are real PNG and PDF.
-    with figure_files.drawing_only():
-        assert figure_files.drawn_only()
-        with pytest.raises(_DrawFails):
-            figures.save_figure(_figure_whose_draw_fails(), tmp_path / "drawn", "broken")
+    with figure_files.encoding():  # the suite draws only (tests/conftest.py)
+        with figure_files.drawing_only():
+            assert figure_files.drawn_only()
+            with pytest.raises(_DrawFails):
+                figures.save_figure(_figure_whose_draw_fails(), tmp_path / "drawn", "broken")
+            fig = Figure()
+            fig.add_subplot().plot([0, 1], [1, 0])
+            paths = figures.save_figure(fig, tmp_path / "drawn", "fine")
+        assert [p.name for p in paths] == ["fine.png", "fine.pdf"]
+        assert [p.stat().st_size for p in paths] == [0, 0]
+        assert not figure_files.drawn_only()
         fig = Figure()
         fig.add_subplot().plot([0, 1], [1, 0])
-        paths = figures.save_figure(fig, tmp_path / "drawn", "fine")
-    assert [p.name for p in paths] == ["fine.png", "fine.pdf"]
-    assert [p.stat().st_size for p in paths] == [0, 0]
-    assert not figure_files.drawn_only()
-    fig = Figure()
-    fig.add_subplot().plot([0, 1], [1, 0])
-    png, pdf = figures.save_figure(fig, tmp_path / "written", "fine")
+        png, pdf = figures.save_figure(fig, tmp_path / "written", "fine")
     assert png.read_bytes().startswith(b"\x89PNG") and pdf.read_bytes().startswith(b"%PDF")
 
 
-def test_drawing_only_restores_the_mode_it_found(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_drawing_only_and_encoding_restore_the_mode_they_found(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     monkeypatch.setenv(figure_files.FIGURES_ENV, "written")
     with figure_files.drawing_only():
         assert figure_files.drawn_only()
     assert figure_files.drawn_only() is False
     assert figure_files.os.environ[figure_files.FIGURES_ENV] == "written"
+    monkeypatch.setenv(figure_files.FIGURES_ENV, figure_files.DRAWN)
+    with figure_files.encoding():
+        assert not figure_files.drawn_only()
+        assert figure_files.FIGURES_ENV not in figure_files.os.environ  # for subprocesses too
+    assert figure_files.os.environ[figure_files.FIGURES_ENV] == figure_files.DRAWN

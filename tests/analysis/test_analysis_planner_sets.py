@@ -70,7 +70,7 @@ def test_a_sweep_with_the_baseline(tmp_path: Path) -> None:
     report = (out / "REPORT.md").read_text()
     assert "| None |" in report  # impact potential and containment rows of the baseline
     for figure in ("fig6_itr", "fig_impact_potential", "fig_safecoll", "fig4_snapshot"):
-        assert (out / f"{figure}.png").stat().st_size > 0
+        assert (out / f"{figure}.png").is_file()  # drawn (tests/conftest.py), none failed
 
 
 def test_a_sweep_without_casi_checks_only_what_applies(tmp_path: Path) -> None:
@@ -87,10 +87,11 @@ def test_a_sweep_of_variants_checks_the_claims_on_them(tmp_path: Path) -> None:
     claim_c = mixed.loc[mixed["claim_id"] == "c"].iloc[0]
     assert claim_c["comparison"] == "CASI (0.6) pn vs CASI (0.3)"
     # Fig. 4 shows the planners in the roles of CASI (0.6) and CA.
-    assert (out / "fig4_snapshot.png").stat().st_size > 0
+    assert (out / "fig4_snapshot.png").is_file()  # drawn (tests/conftest.py)
     assert "CASI (0.6) pn" in (out / "REPORT.md").read_text()
 
 
+@pytest.mark.usefixtures("encoded_figures")
 def test_variants_are_paired_with_their_standard_planners(tmp_path: Path) -> None:
     base = synthetic.write_sweep(tmp_path / "base", synthetic.all_keys(planners=("ca",)))
     keys = synthetic.all_keys(envs=("env1",), planners=("ca_pn",))

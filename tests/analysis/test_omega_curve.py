@@ -184,6 +184,7 @@ def tiny_curve(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return root
 
 
+@pytest.mark.usefixtures("encoded_figures")
 def test_a_tiny_sweep_through_summaries_and_report(tiny_curve: Path) -> None:
     summaries, out = tiny_curve / "summaries", tiny_curve / "report"
     base = ["--baseline", str(tiny_curve / "base"), "--baseline-planners", "ca,casi_03"]
