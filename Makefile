@@ -373,8 +373,9 @@ bench-fresh: $(STAMP) ## make reproduce on a fresh clone with an empty NLP cache
 	$(PY) -m pipeline.tools.bench_fresh --jobs $(JOBS)
 
 .PHONY: bench-solver
-bench-solver: $(STAMP) ## An experiment: IPOPT against sqpmethod/qpOASES on the 90 bench trials (shadow solves and closed loop; ~3 min)
-	$(PY) -m pipeline.tools.bench_solver
+BACKEND ?= sqp_qpoases
+bench-solver: $(STAMP) ## An experiment: IPOPT against sqpmethod/qpOASES (BACKEND=fatrop: FATROP) on the 90 bench trials (shadow solves and closed loop; ~3 min)
+	$(PY) -m pipeline.tools.bench_solver --backend $(BACKEND)
 
 .PHONY: bench-sweep
 bench-sweep: nlp-cache ## A fixed 90-trial sweep on 1 and 2 workers: trials/s, speed-up, overhead share
