@@ -26,17 +26,18 @@ export PYTHONDONTWRITEBYTECODE :=
 help: ## List the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  \033[36m%-14s\033[0m %s\n", $$1, $$2}'
 
+# What the sweep, a trial, the analysis and its checks import (the rest compiles on first use).
+WARM_IMPORTS := import pipeline.run, pipeline.loop.trial, pipeline.campaign.runner, \
+  hydra_plugins.casi_sweeper.sweeper, hydra_plugins.hydra_joblib_launcher.joblib_launcher, \
+  analysis.__main__, analysis.check_report, scipy.stats, scipy.interpolate, pymunk, casadi, \
+  matplotlib.pyplot, matplotlib.backends.backend_agg, matplotlib.backends.backend_pdf
+
 # Each step says what it does (silently with --quiet). --no-compile: pip's byte-compile of
 # every module of every package (ray, scipy, pandas...) was 31 of the 45 s the pinned set took
 # from pip's cache, for modules most commands never import; the last step compiles those the
 # commands do import, once (docs/performance.md, "The venv"). The editable install filters one
 # setuptools notice by its text: for a flat layout it warns that folders named like a package
 # may shadow it, which is this repository's layout on purpose (the commands run from its root).
-# What the sweep, a trial, the analysis and its checks import (the rest compiles on first use).
-WARM_IMPORTS := import pipeline.run, pipeline.loop.trial, pipeline.campaign.runner, \
-  hydra_plugins.casi_sweeper.sweeper, hydra_plugins.hydra_joblib_launcher.joblib_launcher, \
-  analysis.__main__, analysis.check_report, scipy.stats, scipy.interpolate, pymunk, casadi, \
-  matplotlib.pyplot, matplotlib.backends.backend_agg, matplotlib.backends.backend_pdf
 $(STAMP): requirements.lock pyproject.toml
 	@test -x $(PY) || { echo "make venv: creating $(VENV) with $(PYTHON)"; $(PYTHON) -m venv $(VENV); }
 	@echo "make venv: upgrading pip"
